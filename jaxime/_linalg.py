@@ -1,0 +1,139 @@
+"""Small-matrix linear algebra written as fused elementwise arithmetic.
+
+Batched LAPACK calls on 2x2 or 3x3 matrices are thousands of times slower on a
+GPU than the closed forms below, and ``jnp.matmul`` on tiny dimensions lowers to
+batched GEMM calls that XLA does not fuse. Everything here takes arrays whose
+last one or two axes are the (small) matrix axes and broadcasts over the rest.
+"""
+
+import jax.numpy as jnp
+
+
+def mm(a, b):
+    """Matrix product ``a @ b`` over the last two axes, as multiply-and-sum."""
+    return jnp.sum(a[..., :, :, None] * b[..., None, :, :], axis=-2)
+
+
+def mv(a, x):
+    """Matrix-vector product ``a @ x`` over the last axes."""
+    return jnp.sum(a * x[..., None, :], axis=-1)
+
+
+def mT(a):
+    """Transpose of the last two axes."""
+    return jnp.swapaxes(a, -1, -2)
+
+
+def quad(a, s):
+    """``a @ s @ a.T`` (the congruence that maps a shape matrix)."""
+    return mm(mm(a, s), mT(a))
+
+
+def det2(a):
+    return a[..., 0, 0] * a[..., 1, 1] - a[..., 0, 1] * a[..., 1, 0]
+
+
+def adj2(a):
+    """Adjugate of a 2x2 matrix: ``adj(a) @ a = det(a) I``."""
+    return jnp.stack(
+        [
+            jnp.stack([a[..., 1, 1], -a[..., 0, 1]], -1),
+            jnp.stack([-a[..., 1, 0], a[..., 0, 0]], -1),
+        ],
+        -2,
+    )
+
+
+def det3(a):
+    return (
+        a[..., 0, 0] * (a[..., 1, 1] * a[..., 2, 2] - a[..., 1, 2] * a[..., 2, 1])
+        - a[..., 0, 1] * (a[..., 1, 0] * a[..., 2, 2] - a[..., 1, 2] * a[..., 2, 0])
+        + a[..., 0, 2] * (a[..., 1, 0] * a[..., 2, 1] - a[..., 1, 1] * a[..., 2, 0])
+    )
+
+
+def adj3(a):
+    """Adjugate of a 3x3 matrix (transposed cofactors)."""
+
+    def c(i, j):
+        r = [k for k in range(3) if k != i]
+        s = [k for k in range(3) if k != j]
+        minor = a[..., r[0], s[0]] * a[..., r[1], s[1]] - a[..., r[0], s[1]] * a[..., r[1], s[0]]
+        return minor if (i + j) % 2 == 0 else -minor
+
+    return jnp.stack([jnp.stack([c(j, i) for j in range(3)], -1) for i in range(3)], -2)
+
+
+def det(a):
+    n = a.shape[-1]
+    if n == 1:
+        return a[..., 0, 0]
+    if n == 2:
+        return det2(a)
+    if n == 3:
+        return det3(a)
+    return jnp.linalg.det(a)
+
+
+def adj(a):
+    """Adjugate, closed form up to 3x3 (``det(a) inv(a)`` beyond)."""
+    n = a.shape[-1]
+    if n == 1:
+        return jnp.ones_like(a)
+    if n == 2:
+        return adj2(a)
+    if n == 3:
+        return adj3(a)
+    return jnp.linalg.det(a)[..., None, None] * jnp.linalg.inv(a)
+
+
+def inv(a):
+    """Inverse of a small nonsingular matrix (closed form up to 3x3)."""
+    n = a.shape[-1]
+    if n <= 3:
+        return adj(a) / det(a)[..., None, None]
+    return jnp.linalg.inv(a)
+
+
+def safe_sqrt(x):
+    """``sqrt(max(x, 0))`` whose gradient is 0, not inf or NaN, at 0."""
+    pos = x > 0
+    return jnp.where(pos, jnp.sqrt(jnp.where(pos, x, 1)), 0)
+
+
+def safe_norm(x, axis=-1):
+    """Euclidean norm with a zero (sub)gradient at the origin."""
+    return safe_sqrt(jnp.sum(x * x, axis=axis))
+
+
+def eigh2(s):
+    """Eigenvalues ``(largest, smallest)`` of symmetric 2x2 matrices, closed form.
+
+    The smallest comes from ``det / largest``, which is free of the cancellation
+    in ``(tr - disc) / 2``; callers pass the determinant separately when they
+    know a more accurate product form of it.
+    """
+    a, b, d = s[..., 0, 0], 0.5 * (s[..., 0, 1] + s[..., 1, 0]), s[..., 1, 1]
+    disc = safe_sqrt((a - d) ** 2 + 4 * b * b)
+    return 0.5 * (a + d + disc)
+
+
+def eigvalsh_desc(s, det_s=None):
+    """Eigenvalues of symmetric PSD matrices ``(..., m, m)``, descending, clipped at 0."""
+    m = s.shape[-1]
+    if m == 1:
+        return s[..., 0, :]
+    if m == 2:
+        big = eigh2(s)
+        det_s = det2(s) if det_s is None else det_s
+        small = jnp.where(big > 0, jnp.maximum(det_s, 0) / jnp.where(big > 0, big, 1), 0)
+        return jnp.stack([big, small], -1)
+    sym = 0.5 * (s + mT(s))
+    return jnp.maximum(jnp.linalg.eigvalsh(sym)[..., ::-1], 0)
+
+
+def safe_div(num, den, zero_den=jnp.inf):
+    """``num / den`` where ``den != 0``; ``sign(num) * zero_den`` (0 for num == 0) where it is."""
+    ok = den != 0
+    q = num / jnp.where(ok, den, 1)
+    return jnp.where(ok, q, jnp.where(num == 0, 0, jnp.sign(num) * zero_den))
