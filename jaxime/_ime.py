@@ -197,13 +197,36 @@ class _RedundantMap:
     bias: jnp.ndarray  # Q^+ b
 
 
+def _pinv_rows2(JT, W, det_w):
+    """``J^+ = J^T W^-1 = sum_k (J^T u_k) u_k^T / lambda_k`` with ``W = J J^T`` (2x2) in eigen form.
+
+    Accurate to ``eps / s_min`` near a singularity, as an SVD is; ``adj(W) / det(W)``
+    loses ``eps / s_min^2`` to cancellation.
+    """
+    a, b, d = W[..., 0, 0], W[..., 0, 1], W[..., 1, 1]
+    flat = (b == 0) & (a == d)
+    # Shim to avoid NaNs in atan2's gradient at an isotropic W, where any basis will do.
+    theta = 0.5 * jnp.arctan2(jnp.where(flat, 0, 2 * b), jnp.where(flat, 1, a - d))
+    c, s = jnp.cos(theta), jnp.sin(theta)
+    u1, u2 = jnp.stack([c, s], -1), jnp.stack([-s, c], -1)
+    lam1 = la.eigh2(W)
+    lam2 = det_w / lam1
+    ju1, ju2 = la.mv(JT, u1), la.mv(JT, u2)
+    return (ju1[..., :, None] * u1[..., None, :]) / lam1[..., None, None] + (ju2[..., :, None] * u2[..., None, :]) / lam2[..., None, None]
+
+
 def _redundant_map(dyn, alpha, beta, gamma):
     J, M = dyn.jacobian, dyn.mass_matrix
     JT = la.mT(J)
     W = la.mm(J, JT)
-    det_w = la.det(W)
-    singular = det_w <= _singular_tolerance(W)
-    j_pinv = la.mm(JT, la.adj(W) / jnp.where(singular, 1, det_w)[..., None, None])
+    if J.shape[-2] == 2:
+        det_w = jnp.sum(la.row_minors2(JT) ** 2, -1)  # Cauchy-Binet: no cancellation
+        singular = det_w <= _singular_tolerance(W)
+        j_pinv = _pinv_rows2(JT, W, jnp.where(singular, 1, det_w))
+    else:
+        det_w = la.det(W)
+        singular = det_w <= _singular_tolerance(W)
+        j_pinv = la.mm(JT, la.adj(W) / jnp.where(singular, 1, det_w)[..., None, None])
     Q = alpha[..., None, None] * JT + beta[..., None, None] * la.mm(M, j_pinv)
     # b = M J^+ (Jd qd - (1 - gamma) g) + gamma alpha J^T g - h.
     grav = dyn.gravity
@@ -219,7 +242,8 @@ def _redundant_map(dyn, alpha, beta, gamma):
 def _redundant(dyn, ell, alpha, beta, gamma):
     rm = _redundant_map(dyn, alpha, beta, gamma)
     g = la.mm(la.mm(la.mT(rm.Q), ell.weight), rm.Q)
-    det_g = jnp.where(rm.singular & (beta == 0), 0, la.det(g))
+    det_g = la.det_congruence2(rm.Q, ell.weight) if g.shape[-1] == 2 else la.det(g)
+    det_g = jnp.where(rm.singular & (beta == 0), 0, jnp.maximum(det_g, 0))
     sigma, w_v, w_m, w_r = _eig_indices_from_matrix(g, det_g)
     flat = rm.singular & (beta > 0)
     zero = jnp.zeros_like(w_m)

@@ -137,3 +137,31 @@ def safe_div(num, den, zero_den=jnp.inf):
     ok = den != 0
     q = num / jnp.where(ok, den, 1)
     return jnp.where(ok, q, jnp.where(num == 0, 0, jnp.sign(num) * zero_den))
+
+
+def _pairs(n):
+    return [(i, j) for i in range(n) for j in range(i + 1, n)]
+
+
+def row_minors2(q):
+    """The ``2x2`` minors of an ``(..., N, 2)`` matrix over row pairs ``i < j``, ``(..., N(N-1)/2)``."""
+    n = q.shape[-2]
+    return jnp.stack([q[..., i, 0] * q[..., j, 1] - q[..., j, 0] * q[..., i, 1] for i, j in _pairs(n)], -1)
+
+
+def compound2(a):
+    """Second compound matrix of ``(..., N, N)``: its ``2x2`` minors over row and column pairs."""
+    p = _pairs(a.shape[-1])
+    return jnp.stack(
+        [jnp.stack([a[..., i, k] * a[..., j, l] - a[..., i, l] * a[..., j, k] for k, l in p], -1) for i, j in p], -2
+    )
+
+
+def det_congruence2(q, e):
+    """``det(q^T e q)`` for ``q`` of shape ``(..., N, 2)``, by Cauchy-Binet.
+
+    ``sum_{I,J} det(q_I) det(e_IJ) det(q_J)`` over row pairs: free of the
+    cancellation in ``g11 g22 - g12^2`` when ``q`` is nearly rank one.
+    """
+    m = row_minors2(q)
+    return jnp.sum(m * mv(compound2(e), m), -1)

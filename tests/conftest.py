@@ -1,3 +1,19 @@
+"""Test configuration: float64 everywhere (tests that check float32 pass float32 inputs explicitly).
+
+Strict dtype promotion is on: the library must not rely on implicit promotion
+(it passes under it; see the report in the commit that added this).
+"""
+
 import jax
+import numpy as np
+import pytest
 
 jax.config.update("jax_enable_x64", True)
+jax.config.update("jax_numpy_dtype_promotion", "strict")
+
+
+@pytest.fixture
+def rng(request):
+    """A generator seeded from the test's name, so every test has its own fixed inputs."""
+    seed = sum(ord(ch) * (i + 1) for i, ch in enumerate(request.node.name)) % (2**32)
+    return np.random.default_rng(seed)

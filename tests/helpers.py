@@ -85,6 +85,17 @@ def same_cyclic_polygon(a, b, atol):
     return False
 
 
+def drop_collinear(vertices, atol):
+    """Drops repeated vertices and those on the segment between their neighbours (cyclic)."""
+    v = dedupe_consecutive(np.asarray(vertices, float), atol)
+    keep = []
+    for i in range(len(v)):
+        a, b, c = v[i - 1], v[i], v[(i + 1) % len(v)]
+        if abs((b[0] - a[0]) * (c[1] - a[1]) - (b[1] - a[1]) * (c[0] - a[0])) > atol * (1 + np.max(np.abs(v))) ** 2:
+            keep.append(b)
+    return np.array(keep)
+
+
 def dedupe_consecutive(vertices, atol):
     """Drops vertices equal to their predecessor (and a last one equal to the first)."""
     out = [vertices[0]]
@@ -152,19 +163,20 @@ def random_limits(rng, m, kind):
 
 def planar_arm_mjcf(lengths, masses, com, inertia, gravity):
     """MJCF of a planar arm: hinges about z, links along x, explicit com inertials, end site."""
-    body = f'<site name="end" pos="{lengths[-1]!r} 0 0"/>'
+    f = lambda x: repr(float(x))  # noqa: E731  (full precision)
+    body = f'<site name="end" pos="{f(lengths[-1])} 0 0"/>'
     for i in reversed(range(len(lengths))):
-        pos = "0 0 0" if i == 0 else f"{lengths[i - 1]!r} 0 0"
-        I = float(inertia[i])
+        pos = "0 0 0" if i == 0 else f"{f(lengths[i - 1])} 0 0"
+        inertia_i = f(inertia[i])
         body = (
             f'<body name="link{i}" pos="{pos}">'
             f'<joint name="j{i}" type="hinge" axis="0 0 1"/>'
-            f'<inertial pos="{com[i]!r} 0 0" mass="{masses[i]!r}" diaginertia="{I!r} {I!r} {I!r}"/>'
+            f'<inertial pos="{f(com[i])} 0 0" mass="{f(masses[i])}" diaginertia="{inertia_i} {inertia_i} {inertia_i}"/>'
             f"{body}</body>"
         )
     return (
         '<mujoco><compiler angle="radian"/>'
-        f'<option gravity="{gravity[0]!r} {gravity[1]!r} 0" timestep="0.001"/>'
+        f'<option gravity="{f(gravity[0])} {f(gravity[1])} 0" timestep="0.001"/>'
         f"<worldbody>{body}</worldbody></mujoco>"
     )
 

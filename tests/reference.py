@@ -382,12 +382,42 @@ def force_polytope(dyn, A, lo, hi, inv_mass):
     """Exact polytope ``F_bias + Q^-1 Z`` (square Q), by brute force over the corners.
 
     Returns ``(vertices ccw, normals, offsets, inradius)``; the inradius is the
-    signed distance from ``F_bias`` to the nearest edge line.
+    distance from ``F_bias`` to the nearest edge line, 0 if ``F_bias`` is outside.
     """
     Q = q_matrix(dyn, inv_mass)
     fb = f_bias(dyn, inv_mass)
-    pts = corners(A, lo, hi) @ np.linalg.pinv(Q).T + fb
+    pts = corners(A, lo, hi) @ np.linalg.inv(Q).T + fb
     hull = helpers.convex_hull_2d(pts)
     normals, offsets = helpers.hull_hrep_2d(hull)
-    inradius = float(np.min(offsets - normals @ fb))
+    inradius = max(0.0, float(np.min(offsets - normals @ fb)))
+    return hull, normals, offsets, inradius
+
+
+def force_polytope_slice(dyn, A, lo, hi, inv_mass):
+    """``{F : Q F - b in Z}`` for any N (the torque the min-norm dynamics needs must be reachable).
+
+    Brute force: Z's facets from the hull of its corners, each pulled back to a
+    half-plane in F, the polygon as the hull of every pairwise intersection that
+    satisfies all of them. For a square Q this is ``F_bias + Q^-1 Z``.
+    """
+    Q = q_matrix(dyn, inv_mass)
+    Jp = np.linalg.pinv(dyn.J)
+    b = dyn.M @ Jp @ (dyn.jdqd - dyn.gravity) - dyn.h
+    zn, zo = zonotope_hrep(A, lo, hi)
+    u = zn @ Q  # rows (Q^T n)^T
+    size = np.linalg.norm(u, axis=1)
+    keep = size > 1e-12 * np.max(size)
+    u, off = u[keep] / size[keep, None], (zo[keep] + zn[keep] @ b) / size[keep]
+    pts = []
+    for i, j in itertools.combinations(range(len(u)), 2):
+        m = np.array([u[i], u[j]])
+        if abs(np.linalg.det(m)) > 1e-10:
+            pts.append(np.linalg.solve(m, [off[i], off[j]]))
+    pts = np.array(pts)
+    scale = np.max(np.abs(pts))
+    pts = pts[np.all(pts @ u.T <= off + 1e-9 * scale, axis=1)]
+    hull = helpers.convex_hull_2d(pts, tol=1e-10)
+    normals, offsets = helpers.hull_hrep_2d(hull)
+    fb = f_bias(dyn, inv_mass)
+    inradius = max(0.0, float(np.min(offsets - normals @ fb)))
     return hull, normals, offsets, inradius

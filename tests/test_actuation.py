@@ -1,0 +1,243 @@
+"""The torque zonotope, the normalised-torque ellipse and the compensation factor c_omp."""
+
+import numpy as np
+import pytest
+
+import helpers
+import jaxime
+import reference as ref
+
+KINDS = ["symmetric", "asymmetric", "one-sided"]
+WEIGHTINGS = ["min-norm", "paper"]
+
+
+def _actuation(rng, n, m, kind):
+    a = helpers.random_alignment(rng, n, m)
+    lo, hi = helpers.random_limits(rng, m, kind)
+    return a, lo, hi, jaxime.Actuation.create(a, lower=lo, upper=hi)
+
+
+# ----------------------------------------------------------------- zonotope
+
+
+@pytest.mark.parametrize("m", [2, 3, 4, 6])
+@pytest.mark.parametrize("kind", KINDS)
+def test_zonotope_vertices_are_the_hull_of_all_corners_counter_clockwise(m, kind, rng):
+    for _ in range(3):
+        a, lo, hi, act = _actuation(rng, 2, m, kind)
+        got = np.asarray(jaxime.zonotope_vertices(act))
+        assert got.shape == (2 * m, 2)
+        hull = helpers.convex_hull_2d(ref.corners(a, lo, hi))
+        assert len(hull) == 2 * m  # generators in general position
+        assert helpers.same_cyclic_polygon(got, hull, atol=1e-12), (got, hull)
+        assert helpers.signed_area(got) > 0
+
+
+def test_zonotope_vertices_with_parallel_generators_walk_the_hull_boundary():
+    """Parallel generators add points on an edge (collinear), not new corners."""
+    a = np.array([[1.0, 0.0, 2.0], [0.0, 1.0, 0.0]])  # generators 1 and 3 parallel
+    lim = np.array([1.0, 0.5, 0.25])
+    act = jaxime.Actuation.create(a, lim)
+    got = np.asarray(jaxime.zonotope_vertices(act))
+    assert got.shape == (6, 2)
+    hull = helpers.convex_hull_2d(ref.corners(a, -lim, lim))
+    assert helpers.same_cyclic_polygon(helpers.drop_collinear(got, 1e-12), hull, atol=1e-12)
+
+
+@pytest.mark.parametrize("n,m", [(2, 3), (3, 4)])
+def test_zonotope_corners_are_every_box_corner_mapped_by_A(n, m, rng):
+    a, lo, hi, act = _actuation(rng, n, m, "asymmetric")
+    got = np.asarray(jaxime.zonotope_corners(act))
+    want = ref.corners(a, lo, hi)
+    assert got.shape == want.shape == (2**m, n)
+    got_sorted = got[np.lexsort(got.T[::-1])]
+    want_sorted = want[np.lexsort(want.T[::-1])]
+    helpers.assert_close(got_sorted, want_sorted, 1e-13)
+
+
+@pytest.mark.parametrize("kind", KINDS)
+def test_torque_center_and_generators(kind, rng):
+    a, lo, hi, act = _actuation(rng, 3, 5, kind)
+    helpers.assert_close(jaxime.torque_center(act), a @ ((lo + hi) / 2), 1e-14, atol=1e-15)
+    helpers.assert_close(jaxime.generators(act), a @ np.diag((hi - lo) / 2), 1e-14)
+
+
+# -------------------------------------------------------- normalised ellipse
+
+
+@pytest.mark.parametrize("weighting", WEIGHTINGS)
+@pytest.mark.parametrize("n,m", [(2, 3), (2, 4), (3, 6)])
+def test_torque_shape_is_inverse_of_PtP(weighting, n, m, rng):
+    a, lo, hi, act = _actuation(rng, n, m, "asymmetric")
+    p = ref.p_matrix(a, lo, hi, weighting)
+    helpers.assert_close(jaxime.torque_shape(act, weighting), np.linalg.inv(p.T @ p), 1e-11)
+
+
+def test_weightings_agree_for_equal_limits_and_differ_otherwise(rng):
+    a = helpers.random_alignment(rng, 2, 4)
+    equal = jaxime.Actuation.create(a, 0.7)
+    helpers.assert_close(jaxime.torque_shape(equal, "paper"), jaxime.torque_shape(equal, "min-norm"), 1e-12)
+    unequal = jaxime.Actuation.create(a, [0.3, 1.0, 2.0, 0.5])
+    diff = np.asarray(jaxime.torque_shape(unequal, "paper")) - np.asarray(jaxime.torque_shape(unequal, "min-norm"))
+    assert np.max(np.abs(diff)) > 1e-3
+
+
+@pytest.mark.parametrize("weighting", WEIGHTINGS)
+def test_torque_ellipse_is_the_scaled_normalised_ellipse(weighting, rng):
+    a, lo, hi, act = _actuation(rng, 2, 3, "asymmetric")
+    ell = jaxime.torque_ellipse(act, weighting)
+    p = ref.p_matrix(a, lo, hi, weighting)
+    c = ref.c_omp(a, lo, hi, weighting)
+    helpers.assert_close(ell.c_omp, c, 1e-9)
+    helpers.assert_close(ell.weight, c**2 * p.T @ p, 1e-9)
+    helpers.assert_close(ell.shape, np.linalg.inv(c**2 * p.T @ p), 1e-9)
+    helpers.assert_close(ell.center, ref.torque_center(a, lo, hi), 1e-14)
+
+
+# ------------------------------------------------------------------- c_omp
+
+C_OMP_CASES = [(2, 3), (2, 4), (3, 6)]
+
+
+@pytest.mark.parametrize("weighting", WEIGHTINGS)
+@pytest.mark.parametrize("kind", KINDS)
+@pytest.mark.parametrize("n,m", C_OMP_CASES)
+def test_c_omp_equals_max_ratio_over_hull_facets(n, m, kind, weighting, rng):
+    """The smallest c whose ellipse lies in Z, with Z's facets taken from the hull of its corners."""
+    for _ in range(2 if n == 3 else 4):
+        a, lo, hi, act = _actuation(rng, n, m, kind)
+        got = float(jaxime.compensation_factor(act, weighting))
+        helpers.assert_close(got, ref.c_omp_hull(a, lo, hi, weighting), 1e-9)
+
+
+@pytest.mark.parametrize("weighting", WEIGHTINGS)
+@pytest.mark.parametrize("kind", KINDS)
+@pytest.mark.parametrize("m", [3, 4])
+def test_c_omp_agrees_with_bisection_on_sampled_ellipse_containment(m, kind, weighting, rng):
+    a, lo, hi, act = _actuation(rng, 2, m, kind)
+    got = float(jaxime.compensation_factor(act, weighting))
+    bis = ref.c_omp_bisection(a, lo, hi, weighting)
+    # Boundary sampling makes the bisection a lower bound within ~(2 pi / 20000)^2.
+    assert bis <= got * (1 + 1e-12)
+    np.testing.assert_allclose(bis, got, rtol=1e-7)
+
+
+@pytest.mark.parametrize("m", [3, 4])
+def test_c_omp_agrees_with_sampled_support_functions(m, rng):
+    a, lo, hi, act = _actuation(rng, 2, m, "symmetric")
+    got = float(jaxime.compensation_factor(act))
+    sampled = ref.c_omp_support_sampling(a, lo, hi)
+    assert sampled <= got * (1 + 1e-12)
+    np.testing.assert_allclose(sampled, got, rtol=1e-5)
+
+
+@pytest.mark.parametrize("weighting", WEIGHTINGS)
+@pytest.mark.parametrize("kind", KINDS)
+@pytest.mark.parametrize("n,m", C_OMP_CASES)
+def test_scaled_ellipse_is_inscribed_in_the_zonotope(n, m, kind, weighting, rng):
+    """Inside (every facet's support ratio <= 1), touching (max ratio == 1), and 1.001x larger is outside."""
+    a, lo, hi, act = _actuation(rng, n, m, kind)
+    ell = jaxime.torque_ellipse(act, weighting)
+    shape, center = np.asarray(ell.shape), np.asarray(ell.center)
+    normals, offsets = ref.zonotope_hrep(a, lo, hi)
+    support = np.sqrt(np.einsum("fi,ij,fj->f", normals, shape, normals))
+    ratio = support / (offsets - normals @ center)
+    assert np.all(ratio <= 1 + 1e-9)
+    np.testing.assert_allclose(np.max(ratio), 1.0, rtol=0, atol=1e-9)
+    assert np.max(ratio * 1.001) > 1  # the 1.001x ellipse crosses a facet
+    if n == 2:
+        w, v = np.linalg.eigh(shape)
+        root = v @ np.diag(np.sqrt(w)) @ v.T
+        t = np.linspace(0, 2 * np.pi, 4000, endpoint=False)
+        pts = center + np.stack([np.cos(t), np.sin(t)], 1) @ root.T
+        assert np.all(helpers.polygon_contains(normals, offsets, pts, tol=1e-9))
+        big = center + 1.001 * (pts - center)
+        assert not np.all(helpers.polygon_contains(normals, offsets, big))
+
+
+@pytest.mark.parametrize("weighting", WEIGHTINGS)
+@pytest.mark.parametrize("kind", KINDS)
+@pytest.mark.parametrize("n", [1, 2, 3])
+def test_c_omp_is_one_for_one_motor_per_joint(n, kind, weighting, rng):
+    lo, hi = helpers.random_limits(rng, n, kind)
+    act = jaxime.Actuation.create(np.eye(n), lower=lo, upper=hi)
+    np.testing.assert_allclose(float(jaxime.compensation_factor(act, weighting)), 1.0, rtol=1e-12)
+
+
+def test_c_omp_is_one_for_any_square_alignment_min_norm(rng):
+    """A square A maps the unit ball inscribed in the box onto the ellipse inscribed in Z."""
+    for n in (2, 3):
+        a, lo, hi, act = _actuation(rng, n, n, "asymmetric")
+        np.testing.assert_allclose(float(jaxime.compensation_factor(act)), 1.0, rtol=1e-12)
+
+
+def test_c_omp_is_at_most_one_for_min_norm(rng):
+    """The min-norm ellipse is the image of the unit ball, which lies in the box: c_omp <= 1."""
+    for n, m in ((2, 3), (2, 5), (3, 6)):
+        a, lo, hi, act = _actuation(rng, n, m, "asymmetric")
+        c = float(jaxime.compensation_factor(act))
+        assert 0 < c <= 1 + 1e-12
+
+
+def test_c_omp_is_invariant_to_scaling_every_limit(rng):
+    a, lo, hi, act = _actuation(rng, 2, 4, "asymmetric")
+    scaled = jaxime.Actuation.create(a, lower=3.7 * lo, upper=3.7 * hi)
+    for w in WEIGHTINGS:
+        np.testing.assert_allclose(float(jaxime.compensation_factor(scaled, w)), float(jaxime.compensation_factor(act, w)), rtol=1e-12)
+
+
+def test_c_omp_of_the_paper_biarticular_arm_is_one_over_sqrt_two():
+    act = jaxime.Actuation.biarticular()
+    for w in WEIGHTINGS:
+        np.testing.assert_allclose(float(jaxime.compensation_factor(act, w)), 1 / np.sqrt(2), rtol=1e-12)
+
+
+# ----------------------------------------------- the paper's eqs. (20)-(23)
+
+PAPER_LIMITS = [(2 / 3, 2 / 3, 2 / 3), (0.2, 0.2, 0.2), (0.15, 0.15, 0.3), (1.0, 0.4, 0.7), (0.3, 1.2, 0.5), (1.0, 0.1, 0.5)]
+
+
+@pytest.mark.parametrize("weighting", WEIGHTINGS)
+@pytest.mark.parametrize("lims", PAPER_LIMITS)
+def test_paper_eqs_21_22_are_the_touching_conditions_of_edges_A_and_B(lims, weighting):
+    ca, cb, _, _ = ref.c_omp_paper_2x3(lims, weighting)
+    da, db, _, _ = ref.c_omp_paper_2x3_derived(lims, weighting)
+    np.testing.assert_allclose([ca, cb], [da, db], rtol=1e-12)
+
+
+@pytest.mark.parametrize("weighting", WEIGHTINGS)
+@pytest.mark.parametrize("lims", PAPER_LIMITS)
+def test_paper_eq_20_with_derived_edge_factors_equals_c_omp(lims, weighting):
+    """``c_omp = max(c_A, c_B, c_C)`` holds once (23) has its square root."""
+    act = jaxime.Actuation.biarticular(lims)
+    _, _, _, c = ref.c_omp_paper_2x3_derived(lims, weighting)
+    np.testing.assert_allclose(float(jaxime.compensation_factor(act, weighting)), c, rtol=1e-12)
+    a = np.array([[1.0, 0, 1], [0, 1, 1]])
+    np.testing.assert_allclose(ref.c_omp_hull(a, -np.array(lims), np.array(lims), weighting), c, rtol=1e-12)
+
+
+@pytest.mark.parametrize("weighting", WEIGHTINGS)
+@pytest.mark.parametrize("lims", PAPER_LIMITS)
+def test_paper_eq_23_as_printed_is_the_square_of_c_C(lims, weighting):
+    """Documents a typo: (23) lacks a square root, ``c_C(printed) = c_C^2``, so it is wrong unless c_C = 1."""
+    _, _, cc_printed, _ = ref.c_omp_paper_2x3(lims, weighting)
+    _, _, cc, _ = ref.c_omp_paper_2x3_derived(lims, weighting)
+    np.testing.assert_allclose(cc_printed, cc**2, rtol=1e-12)
+    assert abs(cc_printed - cc) > 1e-3
+
+
+def test_paper_eq_20_as_printed_gives_a_wrong_c_omp_when_edge_C_decides():
+    """With unequal mono-articular limits edge C-C' decides, and the printed (23) underestimates c_omp.
+
+    (With the paper's own equal limits edges A and B decide, so the typo does not show there.)
+    """
+    lims = (1.0, 0.1, 0.5)
+    act = jaxime.Actuation.biarticular(lims)
+    ca, cb, cc_printed, c_printed = ref.c_omp_paper_2x3(lims)
+    _, _, cc, c = ref.c_omp_paper_2x3_derived(lims)
+    assert cc > max(ca, cb)  # edge C decides
+    np.testing.assert_allclose(float(jaxime.compensation_factor(act)), c, rtol=1e-12)
+    assert c_printed < c * (1 - 1e-3)
+    # At the paper's limits the printed formula happens to give the right value.
+    _, _, _, c_paper = ref.c_omp_paper_2x3((2 / 3, 2 / 3, 2 / 3))
+    np.testing.assert_allclose(c_paper, 1 / np.sqrt(2), rtol=1e-12)
