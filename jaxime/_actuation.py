@@ -225,7 +225,7 @@ def zonotope_vertices(act):
 
     Generators are turned into the upper half-plane and sorted by angle; the
     boundary walks ``2 g`` along each in turn from the lowest vertex and back.
-    Parallel generators give repeated vertices.
+    Parallel generators give extra (collinear) points along an edge.
     """
     if act.n_joints != 2:
         raise ValueError(f"alignment: ordered zonotope vertices need N = 2 joints, got N = {act.n_joints}; use zonotope_corners")

@@ -121,7 +121,7 @@ def _pick(cond, a, b):
 
 
 def _singular_tolerance(x):
-    """Cut-off on ``|det|`` of an ``(..., m, m)`` Gram-like matrix: ``eps * max dims`` times its
+    """Cut-off on ``sqrt(det(x x^T))`` for ``x`` of shape ``(..., m, N)``: ``eps * max dims`` times its
     Hadamard bound ``(|x|_F^2 / m)^(m / 2)``, so it scales with the matrix and the dtype."""
     m = x.shape[-2]
     scale = (jnp.sum(x * x, (-1, -2)) / m) ** (m / 2)
@@ -219,13 +219,15 @@ def _redundant_map(dyn, alpha, beta, gamma):
     J, M = dyn.jacobian, dyn.mass_matrix
     JT = la.mT(J)
     W = la.mm(J, JT)
+    # det W = s_1^2 ... s_m^2: compare with the square of the cut-off on prod s_i.
+    tol = _singular_tolerance(J) ** 2
     if J.shape[-2] == 2:
         det_w = jnp.sum(la.row_minors2(JT) ** 2, -1)  # Cauchy-Binet: no cancellation
-        singular = det_w <= _singular_tolerance(W)
+        singular = det_w <= tol
         j_pinv = _pinv_rows2(JT, W, jnp.where(singular, 1, det_w))
     else:
         det_w = la.det(W)
-        singular = det_w <= _singular_tolerance(W)
+        singular = det_w <= tol
         j_pinv = la.mm(JT, la.adj(W) / jnp.where(singular, 1, det_w)[..., None, None])
     Q = alpha[..., None, None] * JT + beta[..., None, None] * la.mm(M, j_pinv)
     # b = M J^+ (Jd qd - (1 - gamma) g) + gamma alpha J^T g - h.
@@ -250,10 +252,15 @@ def _redundant(dyn, ell, alpha, beta, gamma):
     w_v, w_m, w_r = (jnp.where(flat, zero, x) for x in (w_v, w_m, w_r))
     # The smaller singular values have no unique limit there (it depends on the approach).
     sigma = jnp.where(flat[..., None], jnp.inf, sigma)
-    matrix = jnp.where(flat[..., None, None], la.safe_div(la.adj(g), jnp.zeros_like(g)), g)
     shape = la.safe_div(la.adj(g), det_g[..., None, None])
-    center = rm.bias + la.mv(rm.q_pinv, ell.center)
-    return matrix, shape, center, rm.bias, sigma, w_v, w_m, w_r
+    # The torques Q y (y = F - F_bias) form a plane through 0 that the torque ellipse's
+    # centre tau_c may miss (asymmetric bounds): centre the ellipse at the nearest point in
+    # the E metric, y0 = G^-1 Q^T E tau_c (Q^-1 tau_c when Q is square).
+    qe = la.mv(la.mT(rm.Q), la.mv(ell.weight, ell.center))
+    y0 = la.mv(shape, qe)
+    y0 = jnp.where(flat[..., None] | ~jnp.isfinite(y0), 0, y0)
+    matrix = jnp.where(flat[..., None, None], la.safe_div(la.adj(g), jnp.zeros_like(g)), g)
+    return matrix, shape, rm.bias + y0, rm.bias, sigma, w_v, w_m, w_r
 
 
 def _ime(dyn, actuation, alpha, beta, gamma, weighting):
@@ -309,9 +316,14 @@ def extended_ime_from_dynamics(dyn, actuation, inv_mass=0.0, *, weighting="min-n
     """The extended IME in force space from any source of dynamics.
 
     ``(F - center)^T Q^T E Q (F - center) <= 1`` with ``Q = J^T + inv_mass M J^+``
-    and ``E = c_omp^2 P^T P`` (eqs. 14-15, corrected as in the project's
-    MATH.md). ``inv_mass = 0`` is the manipulating-force ellipsoid (an immovable
-    load or a force sensor), exact.
+    and ``E = c_omp^2 P^T P`` (eqs. 14-15, with eq. 4's ``Jd qdd`` read as
+    ``Jd qd``). ``inv_mass = 0`` is the manipulating-force ellipsoid, exact.
+
+    Gravity: the load obeys ``F = Mp (xdd - gravity)``, so ``inv_mass -> 0`` is an
+    ever heavier load, which falls at ``gravity`` and drags the arm with it
+    (``F_bias`` holds ``-J^-T M J^-1 gravity``). For an end point held still by a
+    force sensor or a wall (``xdd = 0``), pass ``dyn.replace(gravity=0 * dyn.gravity)``:
+    the arm's own weight stays in ``dyn.bias``. The two agree without gravity.
 
     Args:
       dyn: a :class:`~jaxime.Dynamics` with batch axes ``B``.

@@ -63,6 +63,8 @@ def _square_polytope(dyn, actuation, alpha, beta, gamma):
     adj_jt = la.mT(la.adj(J))
     v_mfe = la.safe_div(la.mv(adj_jt[..., None, :, :], vz), det_j[..., None, None])
     verts = sm.bias[..., None, :] + jnp.where(mfe[..., None, None], v_mfe, v_loads)
+    # Infinite load at a singular posture: the strip and its bias lie at infinity (inf - inf).
+    verts = jnp.where(jnp.isnan(verts), sm.bias[..., None, :], verts)
     verts = jnp.where((det_j < 0)[..., None, None], verts[..., ::-1, :], verts)
     # Vertex 0 of the reversed order is the old last one; keep the lowest-index start.
     verts = jnp.where((det_j < 0)[..., None, None], jnp.roll(verts, 1, axis=-2), verts)
@@ -83,20 +85,20 @@ def _square_polytope(dyn, actuation, alpha, beta, gamma):
     )
     reach_plus = la.safe_div(h + nc, qtn)  # distance from F_bias along +unit
     reach_minus = la.safe_div(h - nc, qtn)
-    c_proj = jnp.sum(unit * sm.bias[..., None, :], -1)
+    c_proj = jnp.sum(jnp.where(unit == 0, 0, unit * sm.bias[..., None, :]), -1)
     normals = jnp.concatenate([unit, -unit], -2)
     offsets = jnp.concatenate([c_proj + reach_plus, -c_proj + reach_minus], -1)
+    offsets = jnp.where(jnp.isnan(offsets), jnp.inf, offsets)
     inradius = jnp.maximum(jnp.min(jnp.concatenate([reach_plus, reach_minus], -1), -1), 0)
     count = jnp.full(inradius.shape, vz.shape[-2], jnp.int32)
     return ForcePolytope(verts, normals, offsets, inradius, sm.bias, count)
 
 
-def _halfplane_polygon(normals, offsets, center):
+def _halfplane_polygon(normals, offsets):
     """Vertices of ``{x : normals @ x <= offsets}`` (bounded, 2-D) by pairwise intersection.
 
     Args:
-      normals: ``(..., H, 2)`` unit normals; offsets ``(..., H)``; center ``(..., 2)``, a
-        point used only to order the vertices.
+      normals: ``(..., H, 2)`` unit normals; offsets ``(..., H)``.
 
     Returns:
       ``(vertices (..., H, 2), count (...))``.
@@ -113,8 +115,11 @@ def _halfplane_polygon(normals, offsets, center):
     pts = jnp.stack([x, y], -1)  # (..., P, 2)
     scale = 1 + jnp.max(jnp.abs(offsets), -1)[..., None, None]
     slack = offsets[..., None, :] - jnp.sum(pts[..., :, None, :] * normals[..., None, :, :], -1)
-    valid = ok & jnp.all(slack >= -1e3 * jnp.finfo(normals.dtype).eps * scale[..., 0], -1)
-    rel = pts - center[..., None, :]
+    valid = ok & jnp.all(slack >= -1e3 * jnp.finfo(normals.dtype).eps * scale, -1)
+    # Order about the vertices' centroid: F_bias itself may lie outside the polygon.
+    n_valid = jnp.maximum(jnp.sum(valid, -1), 1).astype(pts.dtype)
+    mid = jnp.sum(jnp.where(valid[..., None], pts, 0), -2) / n_valid[..., None]
+    rel = pts - mid[..., None, :]
     ang = jnp.where(valid, jnp.arctan2(rel[..., 1], rel[..., 0]), jnp.inf)
     order = jnp.argsort(ang, -1)
     pts = jnp.take_along_axis(pts, order[..., None], -2)
@@ -137,10 +142,10 @@ def _redundant_polytope(dyn, actuation, alpha, beta, gamma):
     tau_c = act_lib.torque_center(actuation)
     n = act_lib.facet_normals(actuation)  # (..., F, N)
     h = act_lib.support_offsets(actuation, n)
-    # n . (Q F - b - tau_c) <= h  <=>  (Q^T n) . F <= n . (b + tau_c) + h.
+    # {F : Q (F - F_bias) in Z}: n . (Q F - Q F_bias - tau_c) <= h  <=>  (Q^T n) . F <= n . (Q F_bias + tau_c) + h.
     qtn = la.mv(la.mT(rm.Q)[..., None, :, :], n)
     unit, size = _unit(qtn)
-    nb = jnp.sum(n * (rm.b + tau_c)[..., None, :], -1)
+    nb = jnp.sum(n * (la.mv(rm.Q, rm.bias) + tau_c)[..., None, :], -1)
     plus = la.safe_div(nb + h, size)
     minus = la.safe_div(-nb + h, size)
     normals = jnp.concatenate([unit, -unit], -2)
@@ -150,7 +155,7 @@ def _redundant_polytope(dyn, actuation, alpha, beta, gamma):
     inradius = jnp.maximum(jnp.min(dist, -1), 0)
     inradius = jnp.where(rm.singular & (beta > 0), 0, inradius)
     big = jnp.where(exists, offsets, 1 + jnp.max(jnp.where(exists, jnp.abs(offsets), 0), -1, keepdims=True) * 1e3)
-    verts, count = _halfplane_polygon(normals, big, rm.bias)
+    verts, count = _halfplane_polygon(normals, big)
     offsets = jnp.where(exists, offsets, jnp.inf)
     return ForcePolytope(verts, normals, offsets, inradius, rm.bias, count)
 

@@ -353,8 +353,12 @@ def _ime_from(Q, bias, A, lo, hi, weighting, c):
     P = p_matrix(A, lo, hi, weighting)
     E = c**2 * P.T @ P
     sigma = np.linalg.svd(c * P @ Q, compute_uv=False)
-    center = bias + np.linalg.pinv(Q) @ torque_center(A, lo, hi)
-    return IME(Q.T @ E @ Q, center, bias, c, sigma, float(np.prod(1 / sigma)), float(1 / sigma[0]), float(sigma[-1] / sigma[0]))
+    # The ellipse's centre: the force whose torque is nearest (in the E metric) to the
+    # torque zonotope's centre; Q^-1 tc for a square Q, a weighted least-squares fit otherwise.
+    tc = torque_center(A, lo, hi)
+    center = bias + np.linalg.lstsq(np.linalg.cholesky(E).T @ Q, np.linalg.cholesky(E).T @ tc, rcond=None)[0]
+    w_v, w_m, w_r = float(np.prod(1 / sigma)), float(1 / sigma[0]), float(sigma[-1] / sigma[0])
+    return IME(Q.T @ E @ Q, center, bias, c, sigma, w_v, w_m, w_r)
 
 
 def ime(dyn, A, lo, hi, inv_mass, weighting="min-norm", c=None):
@@ -394,15 +398,14 @@ def force_polytope(dyn, A, lo, hi, inv_mass):
 
 
 def force_polytope_slice(dyn, A, lo, hi, inv_mass):
-    """``{F : Q F - b in Z}`` for any N (the torque the min-norm dynamics needs must be reachable).
+    """``{F : Q (F - F_bias) in Z}`` for any N, as MATH.md writes it (``F_bias = Q^+ b``).
 
     Brute force: Z's facets from the hull of its corners, each pulled back to a
     half-plane in F, the polygon as the hull of every pairwise intersection that
     satisfies all of them. For a square Q this is ``F_bias + Q^-1 Z``.
     """
     Q = q_matrix(dyn, inv_mass)
-    Jp = np.linalg.pinv(dyn.J)
-    b = dyn.M @ Jp @ (dyn.jdqd - dyn.gravity) - dyn.h
+    b = Q @ f_bias(dyn, inv_mass)
     zn, zo = zonotope_hrep(A, lo, hi)
     u = zn @ Q  # rows (Q^T n)^T
     size = np.linalg.norm(u, axis=1)

@@ -183,7 +183,8 @@ def test_c_omp_is_invariant_to_scaling_every_limit(rng):
     a, lo, hi, act = _actuation(rng, 2, 4, "asymmetric")
     scaled = jaxime.Actuation.create(a, lower=3.7 * lo, upper=3.7 * hi)
     for w in WEIGHTINGS:
-        np.testing.assert_allclose(float(jaxime.compensation_factor(scaled, w)), float(jaxime.compensation_factor(act, w)), rtol=1e-12)
+        c_scaled, c = float(jaxime.compensation_factor(scaled, w)), float(jaxime.compensation_factor(act, w))
+        np.testing.assert_allclose(c_scaled, c, rtol=1e-12)
 
 
 def test_c_omp_of_the_paper_biarticular_arm_is_one_over_sqrt_two():
@@ -194,7 +195,14 @@ def test_c_omp_of_the_paper_biarticular_arm_is_one_over_sqrt_two():
 
 # ----------------------------------------------- the paper's eqs. (20)-(23)
 
-PAPER_LIMITS = [(2 / 3, 2 / 3, 2 / 3), (0.2, 0.2, 0.2), (0.15, 0.15, 0.3), (1.0, 0.4, 0.7), (0.3, 1.2, 0.5), (1.0, 0.1, 0.5)]
+PAPER_LIMITS = [
+    (2 / 3, 2 / 3, 2 / 3),  # Section III
+    (0.2, 0.2, 0.2),  # Table IV's bi-articular arm
+    (0.15, 0.15, 0.3),  # Table IV's big bi-articular arm
+    (1.0, 0.4, 0.7),
+    (0.3, 1.2, 0.5),
+    (1.0, 0.1, 0.5),  # edge C-C' decides
+]
 
 
 @pytest.mark.parametrize("weighting", WEIGHTINGS)

@@ -218,6 +218,6 @@ def test_paper_experiment_arm_inertia_about_joint_two_is_table_four():
     helpers.assert_close(arm.masses, [0.72, 0.27], 0)
     m = np.asarray(jaxime.mass_matrix(arm, jnp.array([0.765, 1.567])))
     np.testing.assert_allclose(m[1, 1], 0.0058, rtol=1e-12)
-    r = ref.Arm(np.asarray(arm.lengths), np.asarray(arm.masses), np.asarray(arm.com), np.asarray(arm.inertia), np.zeros(2))
+    r = ref.Arm(*(np.asarray(x) for x in (arm.lengths, arm.masses, arm.com, arm.inertia, arm.gravity)))
     # Link 1 about joint 1 (the reading documented by the library): I_1 + m_1 r_1^2 = 0.034.
     np.testing.assert_allclose(r.inertia[0] + r.masses[0] * r.com[0] ** 2, 0.034, rtol=1e-12)

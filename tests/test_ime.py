@@ -72,7 +72,9 @@ def test_acceleration_space_ime_matches_reference(n, m, kind, weighting, rng):
     _, arm, rarm = _arm(rng, n)
     a, lo, hi, act = _actuation(rng, n, m, kind)
     q, qd = _postures(rng, n, len(MASSES))
-    got = jaxime.extended_ime_acceleration(arm, act, jnp.asarray(q), jnp.asarray(qd), jnp.asarray(MASSES), weighting=weighting)
+    got = jaxime.extended_ime_acceleration(
+        arm, act, jnp.asarray(q), jnp.asarray(qd), jnp.asarray(MASSES), weighting=weighting
+    )
     for k, mass in enumerate(MASSES):
         want = ref.ime_acceleration(ref.dynamics(rarm, q[k], qd[k]), a, lo, hi, mass, weighting)
         _compare(got, want, k)
@@ -84,7 +86,8 @@ def test_ime_from_dynamics_accepts_any_source_of_dynamics(rng):
     a, lo, hi, act = _actuation(rng, 3, 4, "asymmetric")
     q, qd = _postures(rng, 3, 4)
     ds = [ref.dynamics(rarm, q[k], qd[k]) for k in range(4)]
-    dyn = jaxime.Dynamics(*(jnp.asarray(np.stack([getattr(d, f) for d in ds])) for f in ("J", "jdqd", "M", "h", "gravity")))
+    fields = ("J", "jdqd", "M", "h", "gravity")
+    dyn = jaxime.Dynamics(*(jnp.asarray(np.stack([getattr(d, f) for d in ds])) for f in fields))
     got = jaxime.extended_ime_from_dynamics(dyn, act, jnp.asarray(INV_MASSES))
     for k in range(4):
         _compare(got, ref.ime(ds[k], a, lo, hi, INV_MASSES[k]), k)
@@ -162,7 +165,8 @@ def test_acceleration_space_approaches_dme_as_mass_goes_to_zero(n, m, rng):
     _, _, _, act = _actuation(rng, n, m, "asymmetric")
     q, qd = _postures(rng, n, 1)
     eps = jnp.asarray([0.0, 1e-5, 1e-7, 1e-9])
-    got = jaxime.extended_ime_acceleration(arm, act, jnp.asarray(np.repeat(q, 4, 0)), jnp.asarray(np.repeat(qd, 4, 0)), eps)
+    q4, qd4 = jnp.asarray(np.repeat(q, 4, 0)), jnp.asarray(np.repeat(qd, 4, 0))
+    got = jaxime.extended_ime_acceleration(arm, act, q4, qd4, eps)
     for f in ("matrix", "center", "bias", "sigma", "w_v", "w_m", "w_r"):
         x = np.asarray(getattr(got, f))
         err = [np.max(np.abs(x[i] - x[0])) / np.max(np.abs(x[0])) for i in (1, 2, 3)]
@@ -178,7 +182,9 @@ def test_acceleration_space_is_force_space_through_xdd_equals_F_over_mass_plus_g
     q, qd = _postures(rng, n, 4)
     mass = np.array([0.2, 1.0, 7.0, 0.05])
     f = jaxime.extended_ime(arm, act, jnp.asarray(q), jnp.asarray(qd), jnp.asarray(1 / mass), weighting=weighting)
-    a = jaxime.extended_ime_acceleration(arm, act, jnp.asarray(q), jnp.asarray(qd), jnp.asarray(mass), weighting=weighting)
+    a = jaxime.extended_ime_acceleration(
+        arm, act, jnp.asarray(q), jnp.asarray(qd), jnp.asarray(mass), weighting=weighting
+    )
     g = params["gravity"]
     for k, mk in enumerate(mass):
         helpers.assert_close(a.matrix[k], mk**2 * np.asarray(f.matrix[k]), 1e-9)
@@ -251,27 +257,29 @@ def test_force_is_the_torque_map_inverse_plus_bias(rng):
         np.testing.assert_allclose(dF @ np.asarray(got.matrix[k]) @ dF, c**2 * np.sum((p @ tau) ** 2), rtol=1e-9)
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="MATH.md decision needed: at inv_mass = 0 the MATH.md F_bias models a load that falls at "
-    "gravity (xdd = gravity), not an end point held by a force sensor (xdd = 0); the two differ by "
-    "J^-T M J^-1 gravity in a vertical plane. jaxime follows MATH.md.",
-)
-def test_mfe_bias_is_the_static_force_sensor_reading_under_gravity(rng):
-    """Held end point at rest (qd = qdd = 0): ``tau = G + J^T F``, so the force at zero torque is ``-J^-T G``."""
+def test_mfe_bias_under_gravity_is_the_heavy_falling_load_and_the_sensor_reading_without_task_gravity(rng):
+    """inv_mass = 0 under gravity: the limit of a heavy load, which falls at gravity (MATH.md's
+    ``F = Mp (xdd - gravity)``): ``F_bias = -J^-T (M J^-1 g + G)``. A held end point at rest
+    (``xdd = 0``, a force sensor) reads ``-J^-T G``: dynamics with task gravity zeroed give it."""
     params, arm, rarm = _arm(rng, 2)
     q, _ = _postures(rng, 2, 4)
-    got = jaxime.extended_ime(arm, jaxime.Actuation.create([[1.0, 0, 1], [0, 1, 1]], 2 / 3), jnp.asarray(q), None, jnp.zeros(4))
+    act = jaxime.Actuation.create([[1.0, 0, 1], [0, 1, 1]], 2 / 3)
+    got = jaxime.extended_ime(arm, act, jnp.asarray(q), None, jnp.zeros(4))
+    dyn = jaxime.dynamics(arm, jnp.asarray(q))
+    held = jaxime.extended_ime_from_dynamics(dyn.replace(gravity=0 * dyn.gravity), act, jnp.zeros(4))
     for k in range(4):
         d = ref.dynamics(rarm, q[k])
-        helpers.assert_close(got.bias[k], -np.linalg.solve(d.J.T, d.h), 1e-9)
+        falling = -np.linalg.solve(d.J.T, d.M @ np.linalg.solve(d.J, d.gravity) + d.h)
+        helpers.assert_close(got.bias[k], falling, 1e-9)
+        helpers.assert_close(held.bias[k], -np.linalg.solve(d.J.T, d.h), 1e-9)
 
 
 def test_mfe_bias_is_the_force_sensor_reading_without_gravity(rng):
     """Horizontal plane (the paper's case): a held end point moving with qd, ``xdd = 0``."""
     params, arm, rarm = _arm(rng, 2, gravity=False)
     q, qd = _postures(rng, 2, 4)
-    got = jaxime.extended_ime(arm, jaxime.Actuation.create([[1.0, 0, 1], [0, 1, 1]], 2 / 3), jnp.asarray(q), jnp.asarray(qd), jnp.zeros(4))
+    act = jaxime.Actuation.create([[1.0, 0, 1], [0, 1, 1]], 2 / 3)
+    got = jaxime.extended_ime(arm, act, jnp.asarray(q), jnp.asarray(qd), jnp.zeros(4))
     for k in range(4):
         d = ref.dynamics(rarm, q[k], qd[k])
         # xdd = J qdd + Jd qd = 0 => qdd = -J^-1 Jd qd; tau = M qdd + h + J^T F = 0 at the bias force.
@@ -331,7 +339,8 @@ def test_posture_dependent_alignment_batches_with_the_postures(rng):
     q, qd = _postures(rng, 2, 4)
     alis = [helpers.random_alignment(rng, 2, 3) for _ in range(4)]
     lo, hi = helpers.random_limits(rng, 3, "asymmetric")
-    act = jaxime.Actuation(jnp.asarray(np.stack(alis)), jnp.asarray(np.tile(lo, (4, 1))), jnp.asarray(np.tile(hi, (4, 1))))
+    lower, upper = jnp.asarray(np.tile(lo, (4, 1))), jnp.asarray(np.tile(hi, (4, 1)))
+    act = jaxime.Actuation(jnp.asarray(np.stack(alis)), lower, upper)
     got = jaxime.extended_ime(arm, act, jnp.asarray(q), jnp.asarray(qd), jnp.asarray(INV_MASSES))
     for k in range(4):
         _compare(got, ref.ime(ref.dynamics(rarm, q[k], qd[k]), alis[k], lo, hi, INV_MASSES[k]), k)
@@ -353,8 +362,9 @@ def test_float32_inputs_give_float32_outputs(space, rng):
     fn64 = ref.ime if space == "force" else ref.ime_acceleration
     rarm = ref.Arm(**{k: np.asarray(v, np.float32).astype(float) for k, v in params.items()})
     for k in range(3):
-        want = fn64(ref.dynamics(rarm, np.asarray(q[k], float), np.asarray(qd[k], float)), np.array([[1.0, 0, 1], [0, 1, 1]]),
-                    -np.array([0.5, 0.7, 0.9], np.float32).astype(float), np.array([0.5, 0.7, 0.9], np.float32).astype(float), 0.5)
+        lim = np.array([0.5, 0.7, 0.9], np.float32).astype(float)
+        d = ref.dynamics(rarm, np.asarray(q[k], float), np.asarray(qd[k], float))
+        want = fn64(d, np.array([[1.0, 0, 1], [0, 1, 1]]), -lim, lim, 0.5)
         for f in ("matrix", "center", "sigma", "w_v", "w_m", "w_r"):
             helpers.assert_close(np.asarray(getattr(got, f))[k], getattr(want, f), 2e-4, err_msg=f)
 
@@ -383,7 +393,8 @@ def _singular_case(n, gravity=True):
     m = 3 if n == 2 else 4
     a = helpers.random_alignment(rng, n, m)
     lo, hi = helpers.random_limits(rng, m, "asymmetric")
-    return params, jaxime.PlanarArm.create(**params), ref.Arm(**params), a, lo, hi, jaxime.Actuation.create(a, lower=lo, upper=hi)
+    act = jaxime.Actuation.create(a, lower=lo, upper=hi)
+    return params, jaxime.PlanarArm.create(**params), ref.Arm(**params), a, lo, hi, act
 
 
 def _no_nan(res):
@@ -472,7 +483,8 @@ def test_near_singular_postures_match_the_reference(n, delta):
     for k, q in enumerate(qs):
         want = ref.ime(ref.dynamics(rarm, q), a, lo, hi, inv[k])
         for f in INDICES:
-            helpers.assert_close(np.asarray(getattr(res, f))[k], getattr(want, f), tol, err_msg=f"{f} at {q}, inv_mass {inv[k]}")
+            msg = f"{f} at {q}, inv_mass {inv[k]}"
+            helpers.assert_close(np.asarray(getattr(res, f))[k], getattr(want, f), tol, err_msg=msg)
 
 
 def test_redundant_arm_is_not_declared_singular_1e7_rad_away():
@@ -540,7 +552,9 @@ def test_gradients_near_singular_postures_match_finite_differences(n):
         for inv_mass in (0.0, 2.0):
             gs = grads(arm, act, jnp.asarray(q), jnp.asarray(inv_mass))
             for name, g in zip(INDICES, gs):
-                fd = helpers.central_difference(lambda x: getattr(ref.ime(ref.dynamics(rarm, x), a, lo, hi, inv_mass), name), q, 1e-7)
+                fd = helpers.central_difference(
+                    lambda x: getattr(ref.ime(ref.dynamics(rarm, x), a, lo, hi, inv_mass), name), q, 1e-7
+                )
                 helpers.assert_close(np.asarray(g), fd, 1e-5, err_msg=f"{name} at {q}, inv_mass {inv_mass}")
 
 
@@ -574,14 +588,15 @@ def test_index_gradients_pass_check_grads(n):
     """w.r.t. postures, link lengths and actuator bounds, forward and reverse mode."""
     params, a, lo, hi, q, inv = _grad_case(n)
     args = (jnp.asarray(q), jnp.asarray(params["lengths"]), jnp.asarray(np.stack([lo, hi])))
-    check_grads(_indices_fn(params, a, inv), args, order=1, modes=("fwd", "rev"), eps=1e-6, rtol=1e-6, atol=1e-9)
+    f = jax.jit(_indices_fn(params, a, inv))
+    check_grads(f, args, order=1, modes=("fwd", "rev"), eps=1e-6, rtol=1e-6, atol=1e-9)
 
 
 @pytest.mark.parametrize("n", [2, 3])
 def test_index_gradients_match_central_differences_of_the_reference(n):
     params, a, lo, hi, q, inv = _grad_case(n)
     bounds = np.stack([lo, hi])
-    jq, jl, jb = jax.jacfwd(_indices_fn(params, a, inv), argnums=(0, 1, 2))(
+    jq, jl, jb = jax.jit(jax.jacfwd(_indices_fn(params, a, inv), argnums=(0, 1, 2)))(
         jnp.asarray(q), jnp.asarray(params["lengths"]), jnp.asarray(bounds))
 
     def ref_indices(k, q_k=None, lengths=None, b=None):

@@ -179,7 +179,8 @@ def _redundant_inputs(seed, kind, bias_scale=0.1):
     qd = rng.normal(size=(4, 3)) * bias_scale
     arm = jaxime.PlanarArm.create(**params)
     act = jaxime.Actuation.create(a, lower=lo, upper=hi)
-    refs = [ref.force_polytope_slice(ref.dynamics(ref.Arm(**params), q[k], qd[k]), a, lo, hi, INV_MASSES[k]) for k in range(4)]
+    rarm = ref.Arm(**params)
+    refs = [ref.force_polytope_slice(ref.dynamics(rarm, q[k], qd[k]), a, lo, hi, INV_MASSES[k]) for k in range(4)]
     return params, a, lo, hi, q, qd, arm, act, refs
 
 
@@ -194,7 +195,7 @@ def _check_slice(poly, ref_poly):
     np.testing.assert_array_equal(verts[count:], np.broadcast_to(verts[0], verts[count:].shape))
     ok = np.linalg.norm(normals, axis=-1) > 0
     assert np.all(verts[:count] @ normals[ok].T <= offsets[ok] + 1e-9 * scale)
-    helpers.assert_close(float(poly.inradius), rr, 1e-9)
+    helpers.assert_close(float(poly.inradius), rr, 1e-9, atol=1e-12 * scale)
 
 
 @pytest.mark.parametrize("seed,kind", [(7, "symmetric"), (8, "asymmetric"), (9, "one-sided")])
@@ -218,18 +219,18 @@ def jax_tree_index(tree, k):
 
 
 def test_redundant_polytope_vertices_are_in_cyclic_order_when_the_bias_is_infeasible():
-    """Gravity beyond what the actuators hold puts F_bias outside the polygon; the vertices must still run ccw."""
+    """One-sided (pull-only) bounds put F_bias on or outside the polygon; the vertices must still run ccw."""
     rng = np.random.default_rng(7)
     params = helpers.random_arm_params(rng, 3)
     a = helpers.random_alignment(rng, 3, 4)
-    lo, hi = helpers.random_limits(rng, 4, "symmetric")
+    lo, hi = np.zeros(4), np.full(4, 1.0)
     arm = jaxime.PlanarArm.create(**params)
     act = jaxime.Actuation.create(a, lower=lo, upper=hi)
     helpers.random_regular_posture(rng, 3), rng.normal(size=3)  # skip one draw: the second posture is the case
     q, qd = helpers.random_regular_posture(rng, 3), rng.normal(size=3)
     poly = force_polytope(arm, act, jnp.asarray(q), jnp.asarray(qd), 2.0)
     want = ref.force_polytope_slice(ref.dynamics(ref.Arm(**params), q, qd), a, lo, hi, 2.0)
-    assert want[3] == 0.0  # F_bias is outside
+    assert want[3] == 0.0  # F_bias is a vertex: zero torque is a corner of Z
     _check_slice(poly, want)
 
 
@@ -243,7 +244,8 @@ def test_redundant_ellipse_at_rest_without_gravity_lies_inside_the_slice():
     act = jaxime.Actuation.create(a, lower=lo, upper=hi)
     for k in range(4):
         q = helpers.random_regular_posture(rng, 3)
-        hull, normals, offsets, rr = ref.force_polytope_slice(ref.dynamics(ref.Arm(**params), q), a, lo, hi, INV_MASSES[k])
+        d = ref.dynamics(ref.Arm(**params), q)
+        hull, normals, offsets, rr = ref.force_polytope_slice(d, a, lo, hi, INV_MASSES[k])
         ime = jaxime.extended_ime(arm, act, jnp.asarray(q), None, float(INV_MASSES[k]))
         poly = force_polytope(arm, act, jnp.asarray(q), None, float(INV_MASSES[k]))
         center, shape = np.asarray(ime.center), np.asarray(ime.shape)

@@ -15,7 +15,8 @@ A2 = [[1.0, 0.0, 1.0], [0.0, 1.0, 1.0]]
 def _raises(exc, name, fn, *args, **kwargs):
     with pytest.raises(exc) as info:
         fn(*args, **kwargs)
-    assert re.search(rf"(^|\W){re.escape(name)}(\W|$)", str(info.value)), f"message does not name {name!r}: {info.value}"
+    named = re.search(rf"(^|\W){re.escape(name)}(\W|$)", str(info.value))
+    assert named, f"message does not name {name!r}: {info.value}"
     return info.value
 
 
@@ -94,7 +95,8 @@ def test_actuation_with_negative_symmetric_limits_raises():
 def test_actuation_needs_limits_or_both_bounds():
     _raises(ValueError, "limits", jaxime.Actuation.create, A2)
     _raises(ValueError, "limits", jaxime.Actuation.create, A2, lower=[-1.0, -1.0, -1.0])
-    _raises(ValueError, "limits", jaxime.Actuation.create, A2, [1.0, 1.0, 1.0], lower=[-1.0, -1.0, -1.0], upper=[1.0, 1.0, 1.0])
+    both = dict(lower=[-1.0, -1.0, -1.0], upper=[1.0, 1.0, 1.0])
+    _raises(ValueError, "limits", jaxime.Actuation.create, A2, [1.0, 1.0, 1.0], **both)
 
 
 @pytest.mark.parametrize("bad", [np.nan, np.inf])
@@ -200,7 +202,8 @@ def test_wrong_object_types_raise_type_error(arm_act):
 def test_dynamics_with_wrong_shapes_raise_naming_the_field(arm_act):
     arm, act = arm_act
     dyn = jaxime.dynamics(arm, jnp.array([0.1, 0.2]))
-    for field, bad in (("mass_matrix", jnp.eye(3)), ("jdot_qd", jnp.zeros(3)), ("bias", jnp.zeros(3)), ("gravity", jnp.zeros(3))):
+    wrong = (("mass_matrix", jnp.eye(3)), ("jdot_qd", jnp.zeros(3)), ("bias", jnp.zeros(3)), ("gravity", jnp.zeros(3)))
+    for field, bad in wrong:
         _raises(ValueError, field, jaxime.extended_ime_from_dynamics, dyn.replace(**{field: bad}), act)
     _raises(ValueError, "jacobian", jaxime.extended_ime_from_dynamics, dyn.replace(jacobian=jnp.zeros(2)), act)
 

@@ -1,0 +1,63 @@
+"""Index maps over joint space and the workspace, force-ellipse fields, a vertical-plane arm and a gradient field.
+
+    python experiments/workspace_maps.py --out results [--quick]
+
+Change the arm, the actuations or the load below to study your own design; every map is one
+compiled call over its whole grid.
+"""
+
+import argparse
+import os
+import time
+
+import jaxime
+
+
+def main():
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--out", default="results", help="folder for the PNG figures and their .npz numbers")
+    parser.add_argument("--quick", action="store_true", help="coarser grids")
+    args = parser.parse_args()
+    os.makedirs(args.out, exist_ok=True)
+    n = 64 if args.quick else 200
+
+    # The paper's simulation arm (Table I) and its two actuations with the same 2 N m budget.
+    arm = jaxime.PlanarArm.paper_simulation()
+    cases = {
+        "conventional (1, 1 N m)": jaxime.Actuation.conventional((1.0, 1.0)),
+        "bi-articular (3 × 2/3 N m)": jaxime.Actuation.biarticular((2 / 3, 2 / 3, 2 / 3)),
+    }
+    inv_mass = 2.0  # the paper's load, Mp = 0.5 kg
+
+    t0 = time.perf_counter()
+    js = jaxime.joint_space_figure(os.path.join(args.out, "joint_space_maps.png"), arm, cases, inv_mass, n=n)
+    ws = jaxime.workspace_figure(os.path.join(args.out, "workspace_maps.png"), arm, cases, inv_mass, n=n + n // 5)
+    ef = jaxime.ellipse_field_figure(os.path.join(args.out, "ellipse_field.png"), arm, cases, inv_mass)
+
+    # The same arm in a vertical plane, pushing on a fixed object, with a 12 N m budget.
+    vertical = jaxime.PlanarArm.paper_simulation(gravity=(0.0, -9.81))
+    strong = {
+        "conventional (6, 6 N m)": jaxime.Actuation.conventional((6.0, 6.0)),
+        "bi-articular (3 × 4 N m)": jaxime.Actuation.biarticular((4.0, 4.0, 4.0)),
+    }
+    vp = jaxime.vertical_plane_figure(os.path.join(args.out, "vertical_plane.png"), vertical, strong, n=n + n // 5)
+
+    # A 3-link arm with three mono-, two bi- and one tri-articular actuator: jax.grad of w_m over (q2, q3).
+    arm3 = jaxime.PlanarArm.create([0.5, 0.4, 0.3], masses=[0.5, 0.4, 0.3])
+    gr = jaxime.gradient_figure(os.path.join(args.out, "gradient_map.png"), arm3, jaxime.animal_actuation(0.5), inv_mass, n=n // 2)
+    seconds = time.perf_counter() - t0
+
+    r = js["ratio_w_m"]
+    print(f"w_m ratio bi/conv over joint space: mean {r['mean']:.3f}, min {r['min']:.3f}, max {r['max']:.3f}")
+    print(f"indices change along q1 by {js['q1_spread_rel']:.1e} and between q2 and -q2 by {js['q2_odd_part_rel']:.1e} (relative)")
+    print(f"workspace: the two elbow branches agree to {ws['branch_max_rel_diff']:.1e}; w_m ratio mean {ws['ratio_w_m']['mean']:.3f}")
+    print(f"ellipse inside the polygon at every point: {all(ef[k]['min_inradius_minus_w_m'] >= 0 for k in ('conventional', 'bi-articular'))}")
+    b = vp["best_branch"]
+    print(f"vertical plane: holds itself on {100 * b['conventional_holds_fraction']:.0f}% (conventional) and "
+          f"{100 * b['biarticular_holds_fraction']:.0f}% (bi-articular) of the workspace")
+    print(f"gradient: a step along jax.grad raises w_m at {100 * gr['uphill_fraction']:.1f}% of the grid points")
+    print(f"wrote 5 figures to {args.out} in {seconds:.1f} s")
+
+
+if __name__ == "__main__":
+    main()
