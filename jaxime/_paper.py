@@ -24,7 +24,7 @@ def experiment_actuations():
 
 def simulation_actuations():
     """Section III's two arms with the same torque sum: bi-articular 2/3 each (eq. 28), conventional 1/1 (eq. 29)."""
-    return {"conventional 1/1": Actuation.conventional((1.0, 1.0)), "bi-articular 2/3/2/3/2/3": Actuation.biarticular((2 / 3,) * 3)}
+    return {"conventional 1/1": Actuation.conventional((1.0, 1.0)), "bi-articular 2/3, 2/3, 2/3": Actuation.biarticular((2 / 3,) * 3)}
 
 
 def _row(arm, act, q, inv_mass):

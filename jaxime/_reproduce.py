@@ -65,9 +65,36 @@ def _step_paper(out, quick):
 
 
 def _step_verify(out, quick):
-    from ._sim import verification_figures
+    from ._sim_figures import load_forces_figure, sensor_forces_figures
+    from ._verify import verify_load, verify_sensor
 
-    return {"verify": verification_figures(out, quick=quick)}
+    load = verify_load(quick=quick)
+    sensor = verify_sensor(quick=quick)
+    load_forces_figure(load, os.path.join(out, "load_fig5.png"))
+    sensor_forces_figures(sensor, out)
+    rows = {"load_on_end_point": {}, "force_sensor": {}}
+    for r in load["rows"]:
+        rows["load_on_end_point"][f"{r['case']}, {r['actuation']}"] = r["max_rel_error"]
+    for r in sensor["rows"]:
+        rows["force_sensor"][f"{r['actuation']}, {r['posture']}"] = r["max_rel_error"]
+    write_text(os.path.join(out, "verify.json"), json.dumps(_jsonable({"load": load["rows"], "sensor": sensor["rows"]}), indent=1))
+    clipped = sum(r["clipped"] for r in load["rows"]) + sum(r["clipped"] for r in sensor["rows"])
+    captions = {
+        "load_fig5.png": "Section III (paper's Fig. 5): a 0.5 kg load on the end point. Exact force polygon, extended IME, the two conventional readings "
+        "(ignoring the bi-articular actuator; treating its torque as independent on both joints), and the forces MJX simulates for commands at the polygon's corners and edges.",
+        "sensor_fig12.png": "Section IV (paper's Fig. 12), posture (0.765, 1.567): the three actuator sets of the experimental arm; polygon, ellipse, and the force sensor's readings (+) from MJX for 40 directions.",
+        "sensor_fig13.png": "Paper's Fig. 13, extended posture (1.013, 1.115): as Fig. 12.",
+        "sensor_fig14.png": "Paper's Fig. 14, flexed posture (0.460, 2.213): as Fig. 12.",
+    }
+    return {
+        "verify": {
+            "load_max_rel_error": load["max_rel_error"],
+            "sensor_max_rel_error": sensor["max_rel_error"],
+            "clipped_commands": clipped,
+            "max relative error by case": rows,
+            "captions": captions,
+        }
+    }
 
 
 def _step_studies(out, quick):
