@@ -216,7 +216,8 @@ def compensation_factor(act, weighting="min-norm"):
     normals = facet_normals(act)
     support = la.safe_sqrt(jnp.sum(normals * la.mv(k0[..., None, :, :], normals), -1))
     h = support_offsets(act, normals)
-    ratio = jnp.where(h > 0, support / jnp.where(h > 0, h, 1), 0)
+    # h == 0: no facet (dependent generators). NaN bounds stay NaN, so bad input shows.
+    ratio = jnp.where(h == 0, 0, support / jnp.where(h == 0, 1, h))
     return jnp.max(ratio, -1)
 
 

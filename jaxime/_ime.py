@@ -101,7 +101,7 @@ def _eig_indices_from_shape(sig, det_sig):
     sigma = la.safe_div(jnp.ones_like(mu), la.safe_sqrt(mu))[..., ::-1]
     w_v = la.safe_sqrt(det_sig)
     w_m = la.safe_sqrt(mu_min)
-    w_r = la.safe_sqrt(jnp.where(mu_max > 0, mu_min / jnp.where(mu_max > 0, mu_max, 1), 0))
+    w_r = la.safe_sqrt(jnp.where(mu_max == 0, 0, mu_min / jnp.where(mu_max == 0, 1, mu_max)))
     return sigma, w_v, w_m, w_r
 
 
@@ -112,7 +112,7 @@ def _eig_indices_from_matrix(g, det_g):
     sigma = la.safe_sqrt(lam)
     w_v = la.safe_div(jnp.ones_like(det_g), la.safe_sqrt(det_g))
     w_m = la.safe_div(jnp.ones_like(lam_max), la.safe_sqrt(lam_max))
-    w_r = la.safe_sqrt(jnp.where(lam_max > 0, lam_min / jnp.where(lam_max > 0, lam_max, 1), 0))
+    w_r = la.safe_sqrt(jnp.where(lam_max == 0, 0, lam_min / jnp.where(lam_max == 0, 1, lam_max)))
     return sigma, w_v, w_m, w_r
 
 
@@ -124,7 +124,7 @@ def _singular_tolerance(x):
     """Cut-off on ``sqrt(det(x x^T))`` for ``x`` of shape ``(..., m, N)``: ``eps * max dims`` times its
     Hadamard bound ``(|x|_F^2 / m)^(m / 2)``, so it scales with the matrix and the dtype."""
     m = x.shape[-2]
-    scale = (jnp.sum(x * x, (-1, -2)) / m) ** (m / 2)
+    scale = (la.sum_last(la.sum_last(x * x)) / m) ** (m / 2)
     return 16 * max(x.shape[-2:]) * jnp.finfo(x.dtype).eps * scale
 
 
@@ -222,7 +222,7 @@ def _redundant_map(dyn, alpha, beta, gamma):
     # det W = s_1^2 ... s_m^2: compare with the square of the cut-off on prod s_i.
     tol = _singular_tolerance(J) ** 2
     if J.shape[-2] == 2:
-        det_w = jnp.sum(la.row_minors2(JT) ** 2, -1)  # Cauchy-Binet: no cancellation
+        det_w = la.sum_last(la.row_minors2(JT) ** 2)  # Cauchy-Binet: no cancellation
         singular = det_w <= tol
         j_pinv = _pinv_rows2(JT, W, jnp.where(singular, 1, det_w))
     else:

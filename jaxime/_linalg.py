@@ -10,13 +10,31 @@ import jax.numpy as jnp
 
 
 def mm(a, b):
-    """Matrix product ``a @ b`` over the last two axes, as multiply-and-sum."""
-    return jnp.sum(a[..., :, :, None] * b[..., None, :, :], axis=-2)
+    """Matrix product ``a @ b`` over the last two axes, as unrolled multiply-adds.
+
+    A Python-unrolled sum keeps the product elementwise, so XLA fuses it with its
+    neighbours; a reduction over a tiny axis becomes a kernel of its own.
+    """
+    out = a[..., :, 0:1] * b[..., 0:1, :]
+    for k in range(1, a.shape[-1]):
+        out = out + a[..., :, k : k + 1] * b[..., k : k + 1, :]
+    return out
 
 
 def mv(a, x):
-    """Matrix-vector product ``a @ x`` over the last axes."""
-    return jnp.sum(a * x[..., None, :], axis=-1)
+    """Matrix-vector product ``a @ x`` over the last axes, unrolled like :func:`mm`."""
+    out = a[..., 0] * x[..., None, 0]
+    for k in range(1, a.shape[-1]):
+        out = out + a[..., k] * x[..., None, k]
+    return out
+
+
+def sum_last(x):
+    """``x.sum(-1)`` over a small last axis, unrolled."""
+    out = x[..., 0]
+    for k in range(1, x.shape[-1]):
+        out = out + x[..., k]
+    return out
 
 
 def mT(a):
@@ -96,14 +114,14 @@ def inv(a):
 
 
 def safe_sqrt(x):
-    """``sqrt(max(x, 0))`` whose gradient is 0, not inf or NaN, at 0."""
-    pos = x > 0
-    return jnp.where(pos, jnp.sqrt(jnp.where(pos, x, 1)), 0)
+    """``sqrt(max(x, 0))`` whose gradient is 0, not inf or NaN, at 0 (NaN stays NaN)."""
+    zero = x <= 0
+    return jnp.where(zero, 0, jnp.sqrt(jnp.where(zero, 1, x)))
 
 
-def safe_norm(x, axis=-1):
-    """Euclidean norm with a zero (sub)gradient at the origin."""
-    return safe_sqrt(jnp.sum(x * x, axis=axis))
+def safe_norm(x):
+    """Euclidean norm over the last axis, with a zero (sub)gradient at the origin."""
+    return safe_sqrt(sum_last(x * x))
 
 
 def eigh2(s):
@@ -126,7 +144,7 @@ def eigvalsh_desc(s, det_s=None):
     if m == 2:
         big = eigh2(s)
         det_s = det2(s) if det_s is None else det_s
-        small = jnp.where(big > 0, jnp.maximum(det_s, 0) / jnp.where(big > 0, big, 1), 0)
+        small = jnp.where(big == 0, 0, jnp.maximum(det_s, 0) / jnp.where(big == 0, 1, big))
         return jnp.stack([big, small], -1)
     sym = 0.5 * (s + mT(s))
     return jnp.maximum(jnp.linalg.eigvalsh(sym)[..., ::-1], 0)
@@ -164,4 +182,4 @@ def det_congruence2(q, e):
     cancellation in ``g11 g22 - g12^2`` when ``q`` is nearly rank one.
     """
     m = row_minors2(q)
-    return jnp.sum(m * mv(compound2(e), m), -1)
+    return sum_last(m * mv(compound2(e), m))

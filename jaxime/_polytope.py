@@ -71,7 +71,7 @@ def _square_polytope(dyn, actuation, alpha, beta, gamma):
 
     n = act_lib.facet_normals(actuation)  # (..., M, 2): facet normals in torque space
     h = act_lib.support_offsets(actuation, n)  # (..., M)
-    nc = jnp.sum(n * tau_c[..., None, :], -1)
+    nc = la.sum_last(n * tau_c[..., None, :])
     # Q^T n: alpha J n at the infinite load, adj(J)^T K n / det J otherwise.
     jn = la.mv(J[..., None, :, :], n)
     akn = la.mv(la.mm(adj_jt, sm.K)[..., None, :, :], n)
@@ -83,9 +83,11 @@ def _square_polytope(dyn, actuation, alpha, beta, gamma):
         la.safe_norm(alpha[..., None, None] * jn),
         la.safe_div(la.safe_norm(akn), jnp.abs(det_j)[..., None]),
     )
-    reach_plus = la.safe_div(h + nc, qtn)  # distance from F_bias along +unit
-    reach_minus = la.safe_div(h - nc, qtn)
-    c_proj = jnp.sum(jnp.where(unit == 0, 0, unit * sm.bias[..., None, :]), -1)
+    # A zero normal (an actuator of zero range) is no facet: it never limits the force.
+    exists = la.safe_norm(n) > 0
+    reach_plus = jnp.where(exists, la.safe_div(h + nc, qtn), jnp.inf)  # distance from F_bias along +unit
+    reach_minus = jnp.where(exists, la.safe_div(h - nc, qtn), jnp.inf)
+    c_proj = la.sum_last(jnp.where(unit == 0, 0, unit * sm.bias[..., None, :]))
     normals = jnp.concatenate([unit, -unit], -2)
     offsets = jnp.concatenate([c_proj + reach_plus, -c_proj + reach_minus], -1)
     offsets = jnp.where(jnp.isnan(offsets), jnp.inf, offsets)
@@ -145,13 +147,13 @@ def _redundant_polytope(dyn, actuation, alpha, beta, gamma):
     # {F : Q (F - F_bias) in Z}: n . (Q F - Q F_bias - tau_c) <= h  <=>  (Q^T n) . F <= n . (Q F_bias + tau_c) + h.
     qtn = la.mv(la.mT(rm.Q)[..., None, :, :], n)
     unit, size = _unit(qtn)
-    nb = jnp.sum(n * (la.mv(rm.Q, rm.bias) + tau_c)[..., None, :], -1)
+    nb = la.sum_last(n * (la.mv(rm.Q, rm.bias) + tau_c)[..., None, :])
     plus = la.safe_div(nb + h, size)
     minus = la.safe_div(-nb + h, size)
     normals = jnp.concatenate([unit, -unit], -2)
     offsets = jnp.concatenate([plus, minus], -1)
     exists = jnp.concatenate([size > 0, size > 0], -1)
-    dist = jnp.where(exists, offsets - jnp.sum(normals * rm.bias[..., None, :], -1), jnp.inf)
+    dist = jnp.where(exists, offsets - la.sum_last(normals * rm.bias[..., None, :]), jnp.inf)
     inradius = jnp.maximum(jnp.min(dist, -1), 0)
     inradius = jnp.where(rm.singular & (beta > 0), 0, inradius)
     big = jnp.where(exists, offsets, 1 + jnp.max(jnp.where(exists, jnp.abs(offsets), 0), -1, keepdims=True) * 1e3)

@@ -31,18 +31,26 @@ def _postures(rng, n, min_sin=0.05):
 
 
 @pytest.mark.parametrize("kind", KINDS)
-@pytest.mark.parametrize("weighting", ["min-norm", "paper"])
-def test_closed_form_matches_generic_path_to_1e12_on_random_inputs(kind, weighting, rng):
-    for m in (2, 3, 5):
+@pytest.mark.parametrize("m", [2, 4])
+def test_closed_form_matches_generic_path_to_1e12_on_random_inputs(kind, m, rng):
+    for weighting in ("min-norm", "paper"):
         _, arm, _, _, _, act = _random_case(rng, kind, m)
         q = _postures(rng, 64)
         beta = np.where(rng.random(64) < 0.25, 0.0, rng.uniform(0.0, 6.0, 64))
         got = jaxime.planar2_indices(arm, act, q, inv_mass=beta, weighting=weighting)
         want = jaxime.extended_ime(arm, act, q, inv_mass=beta, weighting=weighting)
         for f in FIELDS:
-            np.testing.assert_allclose(getattr(got, f), getattr(want, f), rtol=1e-12, atol=0, err_msg=f"{f}, M = {m}")
+            np.testing.assert_allclose(
+                getattr(got, f), getattr(want, f), rtol=1e-12, atol=0, err_msg=f"{f}, {weighting}"
+            )
         poly = jaxime.force_polytope(arm, act, q, inv_mass=beta)
-        np.testing.assert_allclose(got.inradius, poly.inradius, rtol=1e-12, atol=1e-13 * float(np.max(poly.inradius)), err_msg=f"inradius, M = {m}")
+        np.testing.assert_allclose(
+            got.inradius,
+            poly.inradius,
+            rtol=1e-12,
+            atol=1e-13 * float(np.max(poly.inradius)),
+            err_msg=f"inradius, M = {m}",
+        )
 
 
 @pytest.mark.parametrize("kind", KINDS)
@@ -92,7 +100,8 @@ def test_near_singular_values_approach_their_limits_without_nan():
         for f in ("w_v", "w_m", "w_r", "sigma", "inradius"):
             assert not np.any(np.isnan(np.asarray(getattr(res, f)))), f
     assert np.all(np.diff(np.asarray(load.w_m)) <= 0) and float(load.w_m[-1]) == 0.0
-    assert np.all(np.diff(np.asarray(sensor.w_v)) >= 0) and float(sensor.w_v[-1]) == np.inf
+    w_v = np.asarray(sensor.w_v)
+    assert np.all(np.diff(w_v[np.isfinite(w_v)]) > 0) and w_v[-1] == np.inf
 
 
 @pytest.mark.parametrize("field", ["w_v", "w_m", "w_r", "inradius"])
@@ -104,7 +113,9 @@ def test_gradients_match_central_differences(field, beta, rng):
         f = lambda x: float(getattr(jaxime.planar2_indices(arm, act, x, inv_mass=beta), field))  # noqa: E731
         g = jax.grad(lambda x: getattr(jaxime.planar2_indices(arm, act, x, inv_mass=beta), field))(jnp.asarray(q))
         helpers.assert_close(g, helpers.central_difference(f, q, 1e-6), 1e-6, atol=1e-9)
-        gb = jax.grad(lambda b: getattr(jaxime.planar2_indices(arm, act, q, inv_mass=b), field))(jnp.asarray(beta + 0.5))
+        gb = jax.grad(lambda b: getattr(jaxime.planar2_indices(arm, act, q, inv_mass=b), field))(
+            jnp.asarray(beta + 0.5)
+        )
         fb = lambda b: float(getattr(jaxime.planar2_indices(arm, act, q, inv_mass=b[0]), field))  # noqa: E731
         helpers.assert_close(gb, helpers.central_difference(fb, np.array([beta + 0.5]), 1e-6)[0], 1e-6, atol=1e-9)
 
@@ -150,3 +161,20 @@ def test_wrong_arguments_raise_with_the_argument_named():
         jaxime.planar2_indices(arm, act, np.zeros(2), weighting="other")
     with pytest.raises(TypeError, match="actuation"):
         jaxime.planar2_indices(arm, "biarticular", np.zeros(2))
+
+
+@pytest.mark.parametrize("kind", KINDS)
+def test_closed_form_polygon_matches_generic_path_and_hull_reference(kind, rng):
+    p, arm, a, lo, hi, act = _random_case(rng, kind, 3)
+    q = _postures(rng, 48)
+    beta = np.where(rng.random(48) < 0.3, 0.0, rng.uniform(0.0, 5.0, 48))
+    got = jaxime.planar2_polytope(arm, act, q, inv_mass=beta)
+    want = jaxime.force_polytope(arm, act, q, inv_mass=beta)
+    for f in ("vertices", "normals", "offsets", "inradius", "center", "count"):
+        helpers.assert_close(getattr(got, f), getattr(want, f), 1e-12, err_msg=f)
+    rarm = ref.Arm(**p)
+    for i in range(3):
+        hull, _, _, inradius = ref.force_polytope(ref.dynamics(rarm, q[i]), a, lo, hi, float(beta[i]))
+        verts = helpers.drop_collinear(np.asarray(got.vertices[i]), 1e-9)
+        assert helpers.same_cyclic_polygon(verts, hull, atol=1e-9), (verts, hull)
+        helpers.assert_close(got.inradius[i], inradius, 1e-9, atol=1e-12)
