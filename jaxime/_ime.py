@@ -304,11 +304,21 @@ def _load_parameter(name, x, dtype):
     return x
 
 
+def held_at_infinite_mass(dyn, inv_mass):
+    """At ``inv_mass = 0`` the end point is held still (``xdd = 0``): the task-space gravity drops out.
+
+    ``F = Mp (xdd - gravity)`` with ``Mp -> inf`` would be a load falling at
+    gravity and dragging the arm with it; an immovable load, or a force sensor,
+    holds the end point instead. The arm's own weight stays in ``dyn.bias``.
+    """
+    return dyn.replace(gravity=jnp.where((inv_mass == 0)[..., None], 0, dyn.gravity))
+
+
 @functools.partial(jax.jit, static_argnames=("weighting", "space"))
 def _ime_jit(dyn, actuation, load, weighting, space):
     one, zero = jnp.ones_like(load), jnp.zeros_like(load)
     if space == "force":
-        return _ime(dyn, actuation, one, load, zero, weighting)
+        return _ime(held_at_infinite_mass(dyn, load), actuation, one, load, zero, weighting)
     return _ime(dyn, actuation, load, one, one, weighting)
 
 
@@ -319,11 +329,13 @@ def extended_ime_from_dynamics(dyn, actuation, inv_mass=0.0, *, weighting="min-n
     and ``E = c_omp^2 P^T P`` (eqs. 14-15, with eq. 4's ``Jd qdd`` read as
     ``Jd qd``). ``inv_mass = 0`` is the manipulating-force ellipsoid, exact.
 
-    Gravity: the load obeys ``F = Mp (xdd - gravity)``, so ``inv_mass -> 0`` is an
-    ever heavier load, which falls at ``gravity`` and drags the arm with it
-    (``F_bias`` holds ``-J^-T M J^-1 gravity``). For an end point held still by a
-    force sensor or a wall (``xdd = 0``), pass ``dyn.replace(gravity=0 * dyn.gravity)``:
-    the arm's own weight stays in ``dyn.bias``. The two agree without gravity.
+    Gravity: a load of finite mass obeys ``F = Mp (xdd - gravity)``. At
+    ``inv_mass = 0`` exactly, the load is immovable: the end point is held still
+    (``xdd = 0``, a force sensor or a wall) and ``F_bias = -J^-T (C + G)`` at rest.
+    The limit ``inv_mass -> 0`` of a finite load is different under gravity: an
+    ever heavier load falls at ``gravity`` and drags the arm along, adding
+    ``-J^-T M J^-1 gravity`` to ``F_bias``. Without gravity the two agree and the
+    measure is continuous in ``inv_mass``.
 
     Args:
       dyn: a :class:`~jaxime.Dynamics` with batch axes ``B``.

@@ -239,11 +239,10 @@ def _polytope_jit(arm, actuation, q, beta):
     det_li = li11 * li22 - li12 * li12
     fb_x = -(li22 * gx - li12 * gy) / det_li - (t11 * g1 + t12 * g2)
     fb_y = -(li11 * gy - li12 * gx) / det_li - (t21 * g1 + t22 * g2)
-    # Infinite load: J^-T (-M J^-1 g - G), over det J^2 as adjugates.
+    # Infinite load, the end point held still: -J^-T G, over det J^2 as adjugates.
     aj11, aj12, aj21, aj22 = j22, -j12, -j21, j11  # adj(J)
-    v1, v2 = aj11 * gx + aj12 * gy, aj21 * gx + aj22 * gy  # adj(J) g
-    mv1 = -(mm11 * v1 + mm12 * v2) - det_j * g1
-    mv2 = -(mm12 * v1 + mm22 * v2) - det_j * g2
+    mv1 = -det_j * g1
+    mv2 = -det_j * g2
     den = det_j * det_j
     fb_x = jnp.where(mfe, la.safe_div(aj11 * mv1 + aj21 * mv2, den), fb_x)
     fb_y = jnp.where(mfe, la.safe_div(aj12 * mv1 + aj22 * mv2, den), fb_y)

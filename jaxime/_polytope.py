@@ -19,7 +19,7 @@ import jax.numpy as jnp
 from . import _actuation as act_lib
 from . import _linalg as la
 from ._dataclass import pytree_dataclass
-from ._ime import _arm_dynamics, _check_dynamics, _load_parameter, _redundant_map, _square_map
+from ._ime import _arm_dynamics, _check_dynamics, _load_parameter, _redundant_map, _square_map, held_at_infinite_mass
 
 
 @pytree_dataclass
@@ -96,28 +96,32 @@ def _square_polytope(dyn, actuation, alpha, beta, gamma):
     return ForcePolytope(verts, normals, offsets, inradius, sm.bias, count)
 
 
-def _halfplane_polygon(normals, offsets):
+def _halfplane_polygon(normals, offsets, exists):
     """Vertices of ``{x : normals @ x <= offsets}`` (bounded, 2-D) by pairwise intersection.
 
     Args:
-      normals: ``(..., H, 2)`` unit normals; offsets ``(..., H)``.
+      normals: ``(..., H, 2)`` unit normals; offsets ``(..., H)``; exists ``(..., H)``,
+        which half-planes take part.
 
     Returns:
       ``(vertices (..., H, 2), count (...))``.
     """
     H = normals.shape[-2]
+    eps = jnp.finfo(normals.dtype).eps
     pairs = np.array(list(itertools.combinations(range(H), 2)))
+    offsets = jnp.where(exists, offsets, 0)
     a, b = normals[..., pairs[:, 0], :], normals[..., pairs[:, 1], :]
     ra, rb = offsets[..., pairs[:, 0]], offsets[..., pairs[:, 1]]
     det = a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]
-    ok = jnp.abs(det) > 1e3 * jnp.finfo(normals.dtype).eps
+    ok = (jnp.abs(det) > 1e3 * eps) & exists[..., pairs[:, 0]] & exists[..., pairs[:, 1]]
     ds = jnp.where(ok, det, 1)
     x = (ra * b[..., 1] - rb * a[..., 1]) / ds
     y = (a[..., 0] * rb - b[..., 0] * ra) / ds
     pts = jnp.stack([x, y], -1)  # (..., P, 2)
     scale = 1 + jnp.max(jnp.abs(offsets), -1)[..., None, None]
     slack = offsets[..., None, :] - jnp.sum(pts[..., :, None, :] * normals[..., None, :, :], -1)
-    valid = ok & jnp.all(slack >= -1e3 * jnp.finfo(normals.dtype).eps * scale, -1)
+    inside = (slack >= -1e3 * eps * scale) | ~exists[..., None, :]
+    valid = ok & jnp.all(inside, -1)
     # Order about the vertices' centroid: F_bias itself may lie outside the polygon.
     n_valid = jnp.maximum(jnp.sum(valid, -1), 1).astype(pts.dtype)
     mid = jnp.sum(jnp.where(valid[..., None], pts, 0), -2) / n_valid[..., None]
@@ -152,12 +156,13 @@ def _redundant_polytope(dyn, actuation, alpha, beta, gamma):
     minus = la.safe_div(-nb + h, size)
     normals = jnp.concatenate([unit, -unit], -2)
     offsets = jnp.concatenate([plus, minus], -1)
-    exists = jnp.concatenate([size > 0, size > 0], -1)
+    # A facet whose normal maps to (round-off) zero is parallel to the plane of forces: none.
+    real = size > 64 * jnp.finfo(size.dtype).eps * jnp.max(size, -1, keepdims=True)
+    exists = jnp.concatenate([real, real], -1)
     dist = jnp.where(exists, offsets - la.sum_last(normals * rm.bias[..., None, :]), jnp.inf)
     inradius = jnp.maximum(jnp.min(dist, -1), 0)
     inradius = jnp.where(rm.singular & (beta > 0), 0, inradius)
-    big = jnp.where(exists, offsets, 1 + jnp.max(jnp.where(exists, jnp.abs(offsets), 0), -1, keepdims=True) * 1e3)
-    verts, count = _halfplane_polygon(normals, big)
+    verts, count = _halfplane_polygon(normals, offsets, exists)
     offsets = jnp.where(exists, offsets, jnp.inf)
     return ForcePolytope(verts, normals, offsets, inradius, rm.bias, count)
 
@@ -165,6 +170,7 @@ def _redundant_polytope(dyn, actuation, alpha, beta, gamma):
 @jax.jit
 def _polytope_jit(dyn, actuation, load):
     one, zero = jnp.ones_like(load), jnp.zeros_like(load)
+    dyn = held_at_infinite_mass(dyn, load)
     if dyn.jacobian.shape[-1] == 2:
         return _square_polytope(dyn, actuation, one, load, zero)
     return _redundant_polytope(dyn, actuation, one, load, zero)
@@ -176,7 +182,8 @@ def force_polytope_from_dynamics(dyn, actuation, inv_mass=0.0):
     Args:
       dyn: a :class:`~jaxime.Dynamics` with ``m = 2`` task axes and ``N >= 2`` joints.
       actuation: an :class:`~jaxime.Actuation` on the ``N`` joints (batch axes allowed).
-      inv_mass: ``1 / Mp`` [1/kg], ``>= 0``; 0 is an immovable load (force sensor).
+      inv_mass: ``1 / Mp`` [1/kg], ``>= 0``; 0 is an immovable load (the end point
+        held still, as by a force sensor).
 
     Returns:
       A :class:`ForcePolytope`. Its vertex count is ``2M`` for a 2-link arm and at

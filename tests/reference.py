@@ -322,8 +322,10 @@ def q_matrix(dyn, inv_mass):
 
 
 def f_bias(dyn, inv_mass):
+    """``Q^+ b``; at ``inv_mass = 0`` the end point is held (``xdd = 0``), not falling at gravity."""
     Jp = np.linalg.pinv(dyn.J)
-    b = dyn.M @ Jp @ (dyn.jdqd - dyn.gravity) - dyn.h
+    xdd = dyn.gravity if inv_mass > 0 else np.zeros_like(dyn.gravity)
+    b = dyn.M @ Jp @ (dyn.jdqd - xdd) - dyn.h
     return np.linalg.pinv(q_matrix(dyn, inv_mass)) @ b
 
 

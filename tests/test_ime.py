@@ -147,7 +147,8 @@ def test_acceleration_space_at_mass_zero_is_the_dynamic_manipulability_ellipse(r
 
 @pytest.mark.parametrize("n,m", [(2, 3), (3, 4)])
 def test_force_space_approaches_mfe_as_inv_mass_goes_to_zero(n, m, rng):
-    _, arm, _ = _arm(rng, n)
+    """Without gravity in the task plane (with it, a heavy load falls: see below)."""
+    _, arm, _ = _arm(rng, n, gravity=False)
     _, _, _, act = _actuation(rng, n, m, "asymmetric")
     q, qd = _postures(rng, n, 1)
     eps = jnp.asarray([0.0, 1e-5, 1e-7, 1e-9])
@@ -257,21 +258,31 @@ def test_force_is_the_torque_map_inverse_plus_bias(rng):
         np.testing.assert_allclose(dF @ np.asarray(got.matrix[k]) @ dF, c**2 * np.sum((p @ tau) ** 2), rtol=1e-9)
 
 
-def test_mfe_bias_under_gravity_is_the_heavy_falling_load_and_the_sensor_reading_without_task_gravity(rng):
-    """inv_mass = 0 under gravity: the limit of a heavy load, which falls at gravity (MATH.md's
-    ``F = Mp (xdd - gravity)``): ``F_bias = -J^-T (M J^-1 g + G)``. A held end point at rest
-    (``xdd = 0``, a force sensor) reads ``-J^-T G``: dynamics with task gravity zeroed give it."""
+def test_mfe_bias_under_gravity_is_the_static_force_sensor_reading(rng):
+    """inv_mass = 0 is an immovable load: the end point is held (``xdd = 0``), so at rest
+    ``tau = G + J^T F`` and the force at zero torque is ``-J^-T G``."""
     params, arm, rarm = _arm(rng, 2)
     q, _ = _postures(rng, 2, 4)
     act = jaxime.Actuation.create([[1.0, 0, 1], [0, 1, 1]], 2 / 3)
     got = jaxime.extended_ime(arm, act, jnp.asarray(q), None, jnp.zeros(4))
-    dyn = jaxime.dynamics(arm, jnp.asarray(q))
-    held = jaxime.extended_ime_from_dynamics(dyn.replace(gravity=0 * dyn.gravity), act, jnp.zeros(4))
+    poly = jaxime.force_polytope(arm, act, jnp.asarray(q), None, jnp.zeros(4))
+    for k in range(4):
+        d = ref.dynamics(rarm, q[k])
+        helpers.assert_close(got.bias[k], -np.linalg.solve(d.J.T, d.h), 1e-9)
+        helpers.assert_close(poly.center[k], -np.linalg.solve(d.J.T, d.h), 1e-9)
+
+
+def test_a_heavy_finite_load_under_gravity_falls_and_drags_the_arm(rng):
+    """The limit inv_mass -> 0 of a finite load differs from the held end point by
+    ``-J^-T M J^-1 gravity`` (the load falls at gravity; the arm follows it)."""
+    params, arm, rarm = _arm(rng, 2)
+    q, _ = _postures(rng, 2, 4)
+    act = jaxime.Actuation.create([[1.0, 0, 1], [0, 1, 1]], 2 / 3)
+    heavy = jaxime.extended_ime(arm, act, jnp.asarray(q), None, jnp.full(4, 1e-10))
     for k in range(4):
         d = ref.dynamics(rarm, q[k])
         falling = -np.linalg.solve(d.J.T, d.M @ np.linalg.solve(d.J, d.gravity) + d.h)
-        helpers.assert_close(got.bias[k], falling, 1e-9)
-        helpers.assert_close(held.bias[k], -np.linalg.solve(d.J.T, d.h), 1e-9)
+        helpers.assert_close(heavy.bias[k], falling, 1e-7)
 
 
 def test_mfe_bias_is_the_force_sensor_reading_without_gravity(rng):
