@@ -30,6 +30,7 @@ from ._polytope import force_polytope as force_polytope
 from ._polytope import force_polytope_from_dynamics as force_polytope_from_dynamics
 from ._planar2 import Planar2Indices as Planar2Indices
 from ._planar2 import planar2_indices as planar2_indices
+from ._planar2 import planar2_polytope as planar2_polytope
 from ._sweep import SweepResult as SweepResult
 from ._sweep import sweep as sweep
 from ._studies import animal_actuation as animal_actuation
@@ -63,6 +64,7 @@ from ._verify import vertex_commands as vertex_commands
 from ._optimize import PostureResult as PostureResult
 from ._optimize import ellipse_support as ellipse_support
 from ._optimize import grid_search_posture as grid_search_posture
+from ._optimize import optimisation_figures as optimisation_figures
 from ._optimize import optimize_posture as optimize_posture
 from ._optimize import polytope_support as polytope_support
 from ._optimize import posture_objective as posture_objective
@@ -75,6 +77,9 @@ from ._design import design_actuation as design_actuation
 from ._design import region_points as region_points
 from ._design import scan_budget_split as scan_budget_split
 from ._design import workspace_objective as workspace_objective
+from ._mujoco import MujocoArm as MujocoArm
+from ._mujoco import mujoco_ime as mujoco_ime
+from ._mujoco import mujoco_model_figures as mujoco_model_figures
 
 __version__ = "0.1.0"
 
@@ -110,6 +115,7 @@ __all__ = [
     "Planar2Indices",
     "SweepResult",
     "planar2_indices",
+    "planar2_polytope",
     "sweep",
     "animal_actuation",
     "ellipse_field_figure",
@@ -154,4 +160,8 @@ __all__ = [
     "region_points",
     "scan_budget_split",
     "workspace_objective",
+    "MujocoArm",
+    "mujoco_ime",
+    "mujoco_model_figures",
+    "optimisation_figures",
 ]

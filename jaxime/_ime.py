@@ -260,6 +260,8 @@ def _redundant(dyn, ell, alpha, beta, gamma):
     y0 = la.mv(shape, qe)
     y0 = jnp.where(flat[..., None] | ~jnp.isfinite(y0), 0, y0)
     matrix = jnp.where(flat[..., None, None], la.safe_div(la.adj(g), jnp.zeros_like(g)), g)
+    # There the ellipse's limit depends on the approach; report it collapsed, as sigma says.
+    shape = jnp.where(flat[..., None, None], 0, shape)
     return matrix, shape, rm.bias + y0, rm.bias, sigma, w_v, w_m, w_r
 
 

@@ -390,7 +390,7 @@ def verify_load(quick=False):
     """Set-up 1 on the simulation arm (Table I), conventional 1/1 and bi-articular 2/3 each.
 
     Cases: horizontal plane at rest (the paper's), the same moving, and a
-    vertical plane under gravity at rest and moving; load masses 0.5 kg (the
+    vertical plane under gravity at rest and moving (``quick``: the horizontal plane only); load masses 0.5 kg (the
     paper's), 0.1, 2 and 10 kg; commands at the polygon's vertices, along its
     edges and on the torque ellipse. One simulation call per plane and actuation.
 
@@ -405,7 +405,8 @@ def verify_load(quick=False):
     masses = np.array([0.5, 0.1, 2.0, 10.0])
     rows, figure = [], {}
     for aname, act in simulation_actuations().items():
-        for plane, gravity in (("horizontal", (0.0, 0.0)), ("vertical", (0.0, -9.81))):
+        planes = (("horizontal", (0.0, 0.0)),) if quick else (("horizontal", (0.0, 0.0)), ("vertical", (0.0, -9.81)))
+        for plane, gravity in planes:
             arm = PlanarArm.paper_simulation(gravity=gravity)
             r = check_load(arm, act, q, qd, masses, per_edge=2 if quick else 4, ellipse_count=12 if quick else 36)
             rows.append(_load_row(r, slice(0, 1), f"{plane}, at rest", aname))
