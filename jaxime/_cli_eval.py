@@ -129,21 +129,17 @@ def _inv_mass(args):
     return 0.0
 
 
+def ime_json(ime):
+    """The fields of an :class:`~jaxime.ExtendedIME` at one posture, JSON-ready (inf as a string)."""
+    return {k: _jsonable(getattr(ime, k)) for k in ("c_omp", "matrix", "center", "bias", "sigma", "w_v", "w_m", "w_r")}
+
+
 def evaluate(arm, actuation, q, qd, inv_mass, weighting="min-norm"):
     """The JSON-ready numbers of ``jaxime eval`` at one posture (float64)."""
     import jaxime
 
     ime = jaxime.extended_ime(arm, actuation, q, qd, inv_mass, weighting=weighting)
-    out = {
-        "c_omp": _jsonable(ime.c_omp),
-        "matrix": _jsonable(ime.matrix),
-        "center": _jsonable(ime.center),
-        "bias": _jsonable(ime.bias),
-        "sigma": _jsonable(ime.sigma),
-        "w_v": _jsonable(ime.w_v),
-        "w_m": _jsonable(ime.w_m),
-        "w_r": _jsonable(ime.w_r),
-    }
+    out = ime_json(ime)
     poly = jaxime.force_polytope(arm, actuation, q, qd, inv_mass)
     count = int(poly.count)
     out["polytope_vertices"] = _jsonable(np.asarray(poly.vertices)[:count])

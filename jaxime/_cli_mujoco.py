@@ -97,7 +97,7 @@ def eval_mjcf_from_args(args):
       bias, sigma, w_v, w_m, w_r`` and, for a planar task space (two axes),
       ``polytope_vertices`` and ``polytope_inradius``.
     """
-    from ._cli_eval import _inv_mass, _jsonable
+    from ._cli_eval import _inv_mass, _jsonable, ime_json
 
     for option in ("lengths", "masses", "gravity", "alignment", "limits", "lower", "upper"):
         if getattr(args, option, None):
@@ -118,15 +118,8 @@ def eval_mjcf_from_args(args):
         "actuators": list(arm.actuators),
         "axes": list(arm.axes),
         "q": q.tolist(),
-        "c_omp": _jsonable(ime.c_omp),
-        "matrix": _jsonable(ime.matrix),
-        "center": _jsonable(ime.center),
-        "bias": _jsonable(ime.bias),
-        "sigma": _jsonable(ime.sigma),
-        "w_v": _jsonable(ime.w_v),
-        "w_m": _jsonable(ime.w_m),
-        "w_r": _jsonable(ime.w_r),
     }
+    out.update(ime_json(ime))
     if len(arm.axes) == 2:
         from ._polytope import force_polytope_from_dynamics
 
