@@ -5,7 +5,7 @@ from ._cli import CommandError
 
 def add_arguments(parser):
     parser.add_argument("--out", default="results", metavar="DIR", help="folder for the figures, data and summary.md (default: results)")
-    parser.add_argument("--quick", action="store_true", help="smaller grids and batches (under a minute)")
+    parser.add_argument("--quick", action="store_true", help="smaller grids and batches (a minute or two)")
 
 
 def run(args):
