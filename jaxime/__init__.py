@@ -7,6 +7,7 @@ from ._actuation import generators as generators
 from ._actuation import torque_center as torque_center
 from ._actuation import torque_shape as torque_shape
 from ._actuation import zonotope_corners as zonotope_corners
+from ._actuation import zonotope_vertex_signs as zonotope_vertex_signs
 from ._actuation import zonotope_vertices as zonotope_vertices
 from ._arm import Dynamics as Dynamics
 from ._arm import PlanarArm as PlanarArm
@@ -111,6 +112,7 @@ __all__ = [
     "torque_ellipse",
     "torque_shape",
     "zonotope_corners",
+    "zonotope_vertex_signs",
     "zonotope_vertices",
     "Planar2Indices",
     "SweepResult",

@@ -221,24 +221,37 @@ def compensation_factor(act, weighting="min-norm"):
     return jnp.max(ratio, -1)
 
 
-def zonotope_vertices(act):
-    """Vertices of a planar (``N = 2``) torque zonotope, counter-clockwise, ``(..., 2M, 2)``.
+def zonotope_vertex_signs(act):
+    """Sign patterns of the planar zonotope's vertices, counter-clockwise, ``(..., 2M, M)``.
 
+    Vertex ``k`` is ``torque_center + A diag(half_range) s_k``, and the actuator
+    command that produces it is ``upper`` where ``s_k > 0``, ``lower`` elsewhere.
     Generators are turned into the upper half-plane and sorted by angle; the
-    boundary walks ``2 g`` along each in turn from the lowest vertex and back.
-    Parallel generators give extra (collinear) points along an edge.
+    boundary starts at the lowest vertex (all signs negative) and switches one
+    generator at a time to positive, then back. Consecutive vertices differ in
+    one actuator, whose generator is the edge between them.
     """
     if act.n_joints != 2:
         raise ValueError(f"alignment: ordered zonotope vertices need N = 2 joints, got N = {act.n_joints}; use zonotope_corners")
     g = la.mT(generators(act))  # (..., M, 2)
     flip = (g[..., 1] < 0) | ((g[..., 1] == 0) & (g[..., 0] < 0))
     g = jnp.where(flip[..., None], -g, g)
-    order = jnp.argsort(jnp.arctan2(g[..., 1], g[..., 0]), axis=-1)
-    g = jnp.take_along_axis(g, order[..., None], axis=-2)
-    start = torque_center(act) - jnp.sum(g, -2)
-    # Lowest vertex: every generator taken negative; then turn each to positive.
-    steps = jnp.concatenate([2 * g, -2 * g], -2)
-    return start[..., None, :] + jnp.cumsum(steps, -2) - steps
+    rank = jnp.argsort(jnp.argsort(jnp.arctan2(g[..., 1], g[..., 0]), axis=-1), axis=-1)[..., None, :]
+    m = act.n_actuators
+    k = jnp.arange(2 * m)[:, None]
+    one = jnp.ones((), g.dtype)
+    s = jnp.where(k < m, jnp.where(rank < k, one, -one), jnp.where(rank < k - m, -one, one))
+    return jnp.where(flip[..., None, :], -s, s)
+
+
+def zonotope_vertices(act):
+    """Vertices of a planar (``N = 2``) torque zonotope, counter-clockwise, ``(..., 2M, 2)``.
+
+    See :func:`zonotope_vertex_signs` for the order. Parallel generators give
+    extra (collinear) points along an edge.
+    """
+    s = zonotope_vertex_signs(act)
+    return torque_center(act)[..., None, :] + la.mm(s, la.mT(generators(act)))
 
 
 def zonotope_corners(act):

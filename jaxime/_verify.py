@@ -15,7 +15,7 @@ import numpy as np
 import jax.numpy as jnp
 
 from . import _linalg as la
-from ._actuation import Actuation, generators
+from ._actuation import Actuation, zonotope_vertex_signs
 from ._arm import PlanarArm, dynamics
 from ._ime import extended_ime, torque_ellipse
 from ._paper import PAPER_POSTURES, experiment_actuations, simulation_actuations
@@ -49,17 +49,7 @@ def vertex_commands(actuation):
     """
     if actuation.n_joints != 2:
         raise ValueError(f"actuation: vertex commands need N = 2 joints, got {actuation.n_joints}")
-    # The same ordering as zonotope_vertices: generators turned into the upper
-    # half-plane, sorted by angle, switched from - to + one at a time, then back.
-    g = la.mT(generators(actuation))
-    flip = (g[..., 1] < 0) | ((g[..., 1] == 0) & (g[..., 0] < 0))
-    g = jnp.where(flip[..., None], -g, g)
-    rank = jnp.argsort(jnp.argsort(jnp.arctan2(g[..., 1], g[..., 0]), axis=-1), axis=-1)[..., None, :]
-    m = actuation.n_actuators
-    k = jnp.arange(2 * m)[:, None]
-    s = jnp.where(k < m, jnp.where(rank < k, 1, -1), jnp.where(rank < k - m, -1, 1))
-    s = jnp.where(flip[..., None, :], -s, s)
-    return _corner(actuation, s)
+    return _corner(actuation, zonotope_vertex_signs(actuation))
 
 
 def edge_commands(actuation, per_edge=3):
