@@ -16,7 +16,7 @@ import jax
 jax.config.update("jax_enable_x64", True)
 
 import jaxime
-from jaxime._optimize_figures import DESIGN_REGION, design_figure
+from jaxime.figures._optim import DESIGN_REGION, design_figure
 
 
 def main():
@@ -37,8 +37,8 @@ def main():
 
     # The same design in library calls, with the link lengths chosen too (same 2 m total):
     arm = jaxime.PlanarArm.paper_simulation()
-    points = jaxime.region_points(DESIGN_REGION, 5 if args.quick else 10)
-    both = jaxime.design_actuation(arm, [[1, 0, 1], [0, 1, 1]], 2.0, points=points, kind="worst", inv_mass=2.0, optimize_lengths=True)
+    points = jaxime.optim.region_points(DESIGN_REGION, 5 if args.quick else 10)
+    both = jaxime.optim.design_actuation(arm, [[1, 0, 1], [0, 1, 1]], 2.0, points=points, kind="worst", inv_mass=2.0, optimize_lengths=True)
     print(f"worst w_m with the lengths chosen too: {float(both.objective):.5f} N at limits ({', '.join(f'{v:.3f}' for v in both.limits)}) N m, "
           f"lengths ({', '.join(f'{v:.3f}' for v in both.lengths)}) m")  # fmt: skip
     print("wrote", os.path.join(args.out, "actuator_design.png"))

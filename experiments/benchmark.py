@@ -174,7 +174,7 @@ def np_closed_form_indices(k, q2, beta):
 
 def _np_constants(arm, act, dtype):
     import jaxime
-    from jaxime import _planar2
+    from jaxime.planar import _closed_form as _planar2
 
     k = {name: np.asarray(v, dtype) for name, v in _planar2._constants(arm, act, "min-norm").items() if np.ndim(v) == 0}
     E = np.asarray(jaxime.torque_ellipse(act).weight, np.float64)
@@ -390,7 +390,7 @@ def _pycapacity(rows, cfg, jaxime, workload, total, polytope=False):
     rng = np.random.default_rng(0)
     q = rng.uniform(-math.pi, math.pi, (n, 2))
     arm = jaxime.PlanarArm.paper_simulation()
-    J = np.asarray(jaxime.jacobian(arm, q), np.float64)
+    J = np.asarray(jaxime.planar.jacobian(arm, q), np.float64)
     t_max = np.array([1.0, 1.0])
     if polytope:
         fn = lambda: [pyc.force_polytope(J[i], t_max, -t_max) for i in range(n)]  # noqa: E731

@@ -2,10 +2,10 @@
 
 The arm has three links (0.5, 0.4, 0.3 m) and six animal-like actuators; the load is 0.5 kg.
 The network outputs an angle along each of the (up to) two loops of the target's
-self-motion manifold, and :func:`jaxime.self_motion_posture` turns it into a posture whose
+self-motion manifold, and :func:`jaxime.planar.self_motion_posture` turns it into a posture whose
 end point is on the target by construction. The loss is ``-log w_m`` of both, averaged over
 the targets, differentiated through the extended IME; the prediction is the better of the two.
-On held-out targets it is compared with the per-target search (:func:`jaxime.optimize_posture`):
+On held-out targets it is compared with the per-target search (:func:`jaxime.optim.optimize_posture`):
 the mean ratio of achieved ``w_m`` and the time per target.
 
     python experiments/learned_posture.py            # about 1-2 minutes on a 2-core CPU
@@ -58,7 +58,7 @@ def postures(params, arm, targets, reach):
     """Both loops' postures for each target, ``(2, T, 3)``: exact end points by construction."""
     out = mlp(params, targets / reach).reshape(-1, 2, 2)  # (T, loop, (cos, sin))
     angle = jnp.arctan2(out[..., 1], out[..., 0])
-    q = [jaxime.self_motion_posture(arm, angle[:, k], targets, k)[0] for k in (0, 1)]
+    q = [jaxime.planar.self_motion_posture(arm, angle[:, k], targets, k)[0] for k in (0, 1)]
     return jnp.stack(q)
 
 
@@ -80,7 +80,7 @@ def main():
     restarts, search_steps = (4, 150) if args.quick else (8, 300)
 
     arm = jaxime.PlanarArm.create([0.5, 0.4, 0.3], masses=[0.5, 0.4, 0.3])
-    act = jaxime.animal_actuation(0.5)
+    act = jaxime.planar.animal_actuation(0.5)
     reach = float(jnp.sum(arm.lengths))
     key = jax.random.PRNGKey(args.seed)
     k_train, k_test, k_init, k_batch = jax.random.split(key, 4)
@@ -118,7 +118,7 @@ def main():
     w_net, q_net = jax.block_until_ready(predict(params, test))
     t_net = time.perf_counter() - t0
 
-    search = lambda: jaxime.optimize_posture(arm, act, "w_m", inv_mass=INV_MASS, target=test, restarts=restarts, steps=search_steps)
+    search = lambda: jaxime.optim.optimize_posture(arm, act, "w_m", inv_mass=INV_MASS, target=test, restarts=restarts, steps=search_steps)
     t0 = time.perf_counter()
     res = jax.block_until_ready(search())
     t_first = time.perf_counter() - t0
@@ -127,7 +127,7 @@ def main():
     t_search = time.perf_counter() - t0
     w_opt = np.asarray(res.objective)
     ratio = np.asarray(w_net) / w_opt
-    end = np.asarray(jaxime.forward_kinematics(arm, q_net))
+    end = np.asarray(jaxime.planar.forward_kinematics(arm, q_net))
     print(f"held-out targets: {n_test}; end-point error of the network's postures: {np.max(np.abs(end - np.asarray(test))):.1e} m")
     print(f"achieved w_m, network / per-target search: mean {ratio.mean():.4f}, median {np.median(ratio):.4f}, min {ratio.min():.4f}; "
           f"within 1%: {np.mean(ratio > 0.99):.0%}, within 5%: {np.mean(ratio > 0.95):.0%}")  # fmt: skip
@@ -139,7 +139,7 @@ def main():
 
 
 def write_figure(path, targets, w_net, w_opt, curve):
-    from jaxime import _plot as plot
+    from jaxime.figures import _plot as plot
 
     os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
     r = np.hypot(*np.asarray(targets).T)

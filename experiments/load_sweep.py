@@ -22,7 +22,7 @@ def main():
         "conventional (1, 1 N m)": jaxime.Actuation.conventional((1.0, 1.0)),
         "bi-articular (3 × 2/3 N m)": jaxime.Actuation.biarticular((2 / 3, 2 / 3, 2 / 3)),
     }
-    out = jaxime.load_sweep_figure(os.path.join(args.out, "load_sweep.png"), arm, cases, q=args.q, n=61 if args.quick else 241,
+    out = jaxime.figures.load_sweep_figure(os.path.join(args.out, "load_sweep.png"), arm, cases, q=args.q, n=61 if args.quick else 241,
                                    drawn=(0.05, 0.2, 0.5, 2.0, float("inf")))
 
     for tag in ("conventional", "bi-articular"):

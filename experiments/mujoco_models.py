@@ -26,14 +26,14 @@ def main():
     parser.add_argument("--quick", action="store_true", help="21 x 21 grids instead of 41 x 41")
     args = parser.parse_args()
 
-    numbers = jaxime.mujoco_model_figures(args.out, quick=args.quick)
+    numbers = jaxime.figures.mujoco_model_figures(args.out, quick=args.quick)
     numbers.pop("captions")
     print(json.dumps(numbers, indent=1))
 
     # The same through the library's calls, for one posture of the elbow:
-    from jaxime._mujoco_figures import handle_dynamics, packaged_model
+    from jaxime.figures._models import handle_dynamics, packaged_model
 
-    arm = jaxime.MujocoArm.from_mjcf(packaged_model("myoelbow"), site="wrist", axes="xy", frame="plane")
+    arm = jaxime.models.MujocoArm.from_mjcf(packaged_model("myoelbow"), site="wrist", axes="xy", frame="plane")
     dyn, act = arm.evaluate(jax.numpy.array([0.6, 1.2]))  # (r_shoulder_elev, r_elbow_flex) [rad]
     ime = jaxime.extended_ime_from_dynamics(handle_dynamics(dyn), act)
     print(

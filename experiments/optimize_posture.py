@@ -15,7 +15,7 @@ import jax
 
 jax.config.update("jax_enable_x64", True)
 
-from jaxime._optimize_figures import best_posture_map_figure, search_vs_grid_figure
+from jaxime.figures._optim import best_posture_map_figure, search_vs_grid_figure
 
 
 def main():

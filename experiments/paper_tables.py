@@ -11,8 +11,8 @@ import jax
 jax.config.update("jax_enable_x64", True)
 
 import jaxime  # noqa: E402
-from jaxime._paper import paper_tables, torque_sets_figure  # noqa: E402
-from jaxime._reproduce import save_figure  # noqa: E402
+from jaxime.figures._paper import paper_tables, torque_sets_figure  # noqa: E402
+from jaxime.figures._reproduce import save_figure  # noqa: E402
 
 
 def main():

@@ -29,26 +29,26 @@ args = parser.parse_args()
 os.makedirs(args.out, exist_ok=True)
 
 # The paper's arms: every case in one table per set-up.
-load = jaxime.verify_load(quick=args.quick)
+load = jaxime.sim.verify_load(quick=args.quick)
 for r in load["rows"]:
     print(f"load    {r['case']:<20} {r['actuation']:<26} max rel. error {r['max_rel_error']:.1e}  (on the ellipse: {r['max_ellipse_error']:.1e})")
-sensor = jaxime.verify_sensor(quick=args.quick)
+sensor = jaxime.sim.verify_sensor(quick=args.quick)
 for r in sensor["rows"]:
     print(f"sensor  {r['posture']:<20} {r['actuation']:<32} max rel. error {r['max_rel_error']:.1e}")
-print("figures:", jaxime.load_forces_figure(load, os.path.join(args.out, "load_fig5.png")), *jaxime.sensor_forces_figures(sensor, args.out))
+print("figures:", jaxime.figures.load_forces_figure(load, os.path.join(args.out, "load_fig5.png")), *jaxime.figures.sensor_forces_figures(sensor, args.out))
 
 # Your own arm: a vertical-plane arm with a strong bi-articular actuator, moving, carrying 1.5 kg.
 arm = jaxime.PlanarArm.create([0.3, 0.25], [1.2, 0.6], gravity=(0.0, -9.81))
 act = jaxime.Actuation.create([[1.0, 0.0, 1.0], [0.0, 1.0, 1.0]], limits=[3.0, 2.0, 4.0])
-r = jaxime.check_load(arm, act, q=[[0.4, 1.2], [-0.3, 2.0]], qd=[[0.0, 0.0], [2.0, -1.0]], load_mass=[1.5])
+r = jaxime.sim.check_load(arm, act, q=[[0.4, 1.2], [-0.3, 2.0]], qd=[[0.0, 0.0], [2.0, -1.0]], load_mass=[1.5])
 print(f"own arm: {r['rel_error'].size} commands, max rel. error {r['rel_error'].max():.1e}")
 
 # Throughput of set-up 1: one compiled call over a batch of commands.
-sim = jaxime.mjx_arm(arm, act, load_mass=1.5)
+sim = jaxime.sim.mjx_arm(arm, act, load_mass=1.5)
 rng = np.random.default_rng(0)
 n = 1 << 14
 q, qd, ctrl = rng.uniform(-3, 3, (n, 2)), rng.normal(size=(n, 2)), rng.uniform(-3, 3, (n, 3)).clip(act.lower, act.upper)
-jaxime.simulate_load_forces(sim, q, qd, ctrl).force.block_until_ready()  # compile
+jaxime.sim.simulate_load_forces(sim, q, qd, ctrl).force.block_until_ready()  # compile
 t = time.perf_counter()
-jaxime.simulate_load_forces(sim, q, qd, ctrl).force.block_until_ready()
+jaxime.sim.simulate_load_forces(sim, q, qd, ctrl).force.block_until_ready()
 print(f"set-up 1 throughput: {n / (time.perf_counter() - t):.3g} commands/s on {jax.devices()[0].device_kind}")

@@ -30,9 +30,9 @@ def main():
     inv_mass = 2.0  # the paper's load, Mp = 0.5 kg
 
     t0 = time.perf_counter()
-    js = jaxime.joint_space_figure(os.path.join(args.out, "joint_space_maps.png"), arm, cases, inv_mass, n=n)
-    ws = jaxime.workspace_figure(os.path.join(args.out, "workspace_maps.png"), arm, cases, inv_mass, n=n + n // 5)
-    ef = jaxime.ellipse_field_figure(os.path.join(args.out, "ellipse_field.png"), arm, cases, inv_mass)
+    js = jaxime.figures.joint_space_figure(os.path.join(args.out, "joint_space_maps.png"), arm, cases, inv_mass, n=n)
+    ws = jaxime.figures.workspace_figure(os.path.join(args.out, "workspace_maps.png"), arm, cases, inv_mass, n=n + n // 5)
+    ef = jaxime.figures.ellipse_field_figure(os.path.join(args.out, "ellipse_field.png"), arm, cases, inv_mass)
 
     # The same arm in a vertical plane, pushing on a fixed object, with a 12 N m budget.
     vertical = jaxime.PlanarArm.paper_simulation(gravity=(0.0, -9.81))
@@ -40,11 +40,11 @@ def main():
         "conventional (6, 6 N m)": jaxime.Actuation.conventional((6.0, 6.0)),
         "bi-articular (3 × 4 N m)": jaxime.Actuation.biarticular((4.0, 4.0, 4.0)),
     }
-    vp = jaxime.vertical_plane_figure(os.path.join(args.out, "vertical_plane.png"), vertical, strong, n=n + n // 5)
+    vp = jaxime.figures.vertical_plane_figure(os.path.join(args.out, "vertical_plane.png"), vertical, strong, n=n + n // 5)
 
     # A 3-link arm with three mono-, two bi- and one tri-articular actuator: jax.grad of w_m over (q2, q3).
     arm3 = jaxime.PlanarArm.create([0.5, 0.4, 0.3], masses=[0.5, 0.4, 0.3])
-    gr = jaxime.gradient_figure(os.path.join(args.out, "gradient_map.png"), arm3, jaxime.animal_actuation(0.5), inv_mass, n=n // 2)
+    gr = jaxime.figures.gradient_figure(os.path.join(args.out, "gradient_map.png"), arm3, jaxime.planar.animal_actuation(0.5), inv_mass, n=n // 2)
     seconds = time.perf_counter() - t0
 
     r = js["ratio_w_m"]

@@ -1,169 +1,113 @@
-"""jaxime: extended impedance-matching ellipsoids for arms with multi-joint actuators."""
+"""jaxime: extended impedance-matching ellipsoids and force polytopes for arms with multi-joint actuators.
 
-from ._actuation import Actuation as Actuation
-from ._actuation import compensation_factor as compensation_factor
-from ._actuation import facet_normals as facet_normals
-from ._actuation import generators as generators
-from ._actuation import torque_center as torque_center
-from ._actuation import torque_shape as torque_shape
-from ._actuation import zonotope_corners as zonotope_corners
-from ._actuation import zonotope_vertex_signs as zonotope_vertex_signs
-from ._actuation import zonotope_vertices as zonotope_vertices
-from ._arm import Dynamics as Dynamics
-from ._arm import PlanarArm as PlanarArm
-from ._arm import coriolis as coriolis
-from ._arm import dynamics as dynamics
-from ._arm import forward_kinematics as forward_kinematics
-from ._arm import gravity_torque as gravity_torque
-from ._arm import jacobian as jacobian
-from ._arm import jacobian_dot_qd as jacobian_dot_qd
-from ._arm import joint_positions as joint_positions
-from ._arm import mass_matrix as mass_matrix
-from ._ime import ExtendedIME as ExtendedIME
-from ._ime import TorqueEllipse as TorqueEllipse
-from ._ime import extended_ime as extended_ime
-from ._ime import extended_ime_acceleration as extended_ime_acceleration
-from ._ime import extended_ime_acceleration_from_dynamics as extended_ime_acceleration_from_dynamics
-from ._ime import extended_ime_from_dynamics as extended_ime_from_dynamics
-from ._ime import torque_ellipse as torque_ellipse
-from ._polytope import ForcePolytope as ForcePolytope
-from ._polytope import force_polytope as force_polytope
-from ._polytope import force_polytope_from_dynamics as force_polytope_from_dynamics
-from ._planar2 import Planar2Indices as Planar2Indices
-from ._planar2 import planar2_indices as planar2_indices
-from ._planar2 import planar2_polytope as planar2_polytope
-from ._sweep import SweepResult as SweepResult
-from ._sweep import sweep as sweep
-from ._studies import animal_actuation as animal_actuation
-from ._studies import ellipse_field_figure as ellipse_field_figure
-from ._studies import gradient_figure as gradient_figure
-from ._studies import joint_space_figure as joint_space_figure
-from ._studies import load_sweep_figure as load_sweep_figure
-from ._studies import study_figures as study_figures
-from ._studies import two_link_inverse_kinematics as two_link_inverse_kinematics
-from ._studies import vertical_plane_figure as vertical_plane_figure
-from ._studies import workspace_figure as workspace_figure
-from ._studies import zero_force_margin as zero_force_margin
-from ._mjcf import mjcf as mjcf
-from ._sim import LoadForces as LoadForces
-from ._sim import MjxArm as MjxArm
-from ._sim import SensorForces as SensorForces
-from ._sim import mjx_arm as mjx_arm
-from ._sim import simulate_load_forces as simulate_load_forces
-from ._sim import simulate_sensor_forces as simulate_sensor_forces
-from ._sim_figures import load_forces_figure as load_forces_figure
-from ._sim_figures import sensor_forces_figures as sensor_forces_figures
-from ._verify import check_load as check_load
-from ._verify import check_sensor as check_sensor
-from ._verify import edge_commands as edge_commands
-from ._verify import ellipse_commands as ellipse_commands
-from ._verify import predicted_forces as predicted_forces
-from ._verify import support_commands as support_commands
-from ._verify import verify_load as verify_load
-from ._verify import verify_sensor as verify_sensor
-from ._verify import vertex_commands as vertex_commands
-from ._optimize import PostureResult as PostureResult
-from ._optimize import ellipse_support as ellipse_support
-from ._optimize import grid_search_posture as grid_search_posture
-from ._optimize import optimisation_figures as optimisation_figures
-from ._optimize import optimize_posture as optimize_posture
-from ._optimize import polytope_support as polytope_support
-from ._optimize import posture_objective as posture_objective
-from ._reach import posture_at_target as posture_at_target
-from ._reach import self_motion_loops as self_motion_loops
-from ._reach import self_motion_posture as self_motion_posture
-from ._reach import workspace_radii as workspace_radii
-from ._design import DesignResult as DesignResult
-from ._design import design_actuation as design_actuation
-from ._design import region_points as region_points
-from ._design import scan_budget_split as scan_budget_split
-from ._design import workspace_objective as workspace_objective
-from ._mujoco import MujocoArm as MujocoArm
-from ._mujoco import mujoco_ime as mujoco_ime
-from ._mujoco import mujoco_model_figures as mujoco_model_figures
+The front door holds the core: arms, actuations, the measures and their result
+types. The rest lives in subpackages, loaded on first use:
 
-__version__ = "0.1.0"
+- :mod:`jaxime.core`: the measures from any :class:`Dynamics`, and their building blocks;
+- :mod:`jaxime.planar`: planar arms, the 2-link closed form, reach and self-motion, the paper's presets;
+- :mod:`jaxime.models`: MuJoCo models (MJCF, URDF) through MJX;
+- :mod:`jaxime.sim`: MJX simulations that check the forces against the theory;
+- :mod:`jaxime.optim`: posture search and actuator design by gradient;
+- :mod:`jaxime.figures`: plotting helpers, the paper's figures and ``reproduce``;
+- :mod:`jaxime.cli`: the ``jaxime`` command line.
+"""
+
+import importlib
+import typing
+
+__version__ = "0.2.0"
+
+# The front door loads lazily: ``import jaxime`` is instant (the command line's help needs no
+# JAX), and the first name used imports the core.
+_FRONT = {
+    "Actuation": "core",
+    "Dynamics": "core",
+    "ExtendedIME": "core",
+    "Polytope": "core",
+    "SweepResult": "core",
+    "TorqueEllipse": "core",
+    "acceleration_polytope_from_dynamics": "core",
+    "compensation_factor": "core",
+    "ellipse_support": "core",
+    "extended_ime_acceleration_from_dynamics": "core",
+    "extended_ime_from_dynamics": "core",
+    "force_polytope_from_dynamics": "core",
+    "polytope_support": "core",
+    "sweep": "core",
+    "torque_ellipse": "core",
+    "Planar2Indices": "planar",
+    "PlanarArm": "planar",
+    "acceleration_polytope": "planar",
+    "dynamics": "planar",
+    "extended_ime": "planar",
+    "extended_ime_acceleration": "planar",
+    "force_polytope": "planar",
+    "planar2_indices": "planar",
+}
+_SUBPACKAGES = ("core", "planar", "models", "sim", "optim", "figures", "cli")
+
+if typing.TYPE_CHECKING:  # for static tools: the same names, imported eagerly
+    from .core import Actuation as Actuation
+    from .core import Dynamics as Dynamics
+    from .core import ExtendedIME as ExtendedIME
+    from .core import Polytope as Polytope
+    from .core import SweepResult as SweepResult
+    from .core import TorqueEllipse as TorqueEllipse
+    from .core import acceleration_polytope_from_dynamics as acceleration_polytope_from_dynamics
+    from .core import compensation_factor as compensation_factor
+    from .core import ellipse_support as ellipse_support
+    from .core import extended_ime_acceleration_from_dynamics as extended_ime_acceleration_from_dynamics
+    from .core import extended_ime_from_dynamics as extended_ime_from_dynamics
+    from .core import force_polytope_from_dynamics as force_polytope_from_dynamics
+    from .core import polytope_support as polytope_support
+    from .core import sweep as sweep
+    from .core import torque_ellipse as torque_ellipse
+    from .planar import Planar2Indices as Planar2Indices
+    from .planar import PlanarArm as PlanarArm
+    from .planar import acceleration_polytope as acceleration_polytope
+    from .planar import dynamics as dynamics
+    from .planar import extended_ime as extended_ime
+    from .planar import extended_ime_acceleration as extended_ime_acceleration
+    from .planar import force_polytope as force_polytope
+    from .planar import planar2_indices as planar2_indices
+
+
+def __getattr__(name):
+    if name in _FRONT:
+        value = getattr(importlib.import_module(f"{__name__}.{_FRONT[name]}"), name)
+        globals()[name] = value
+        return value
+    if name in _SUBPACKAGES:
+        return importlib.import_module(f"{__name__}.{name}")
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+def __dir__():
+    return sorted(set(globals()) | set(_FRONT) | set(_SUBPACKAGES))
+
 
 __all__ = [
     "Actuation",
     "Dynamics",
     "ExtendedIME",
-    "ForcePolytope",
+    "Planar2Indices",
     "PlanarArm",
+    "Polytope",
+    "SweepResult",
     "TorqueEllipse",
+    "acceleration_polytope",
+    "acceleration_polytope_from_dynamics",
     "compensation_factor",
-    "coriolis",
     "dynamics",
+    "ellipse_support",
     "extended_ime",
     "extended_ime_acceleration",
     "extended_ime_acceleration_from_dynamics",
     "extended_ime_from_dynamics",
-    "facet_normals",
     "force_polytope",
     "force_polytope_from_dynamics",
-    "forward_kinematics",
-    "generators",
-    "gravity_torque",
-    "jacobian",
-    "jacobian_dot_qd",
-    "joint_positions",
-    "mass_matrix",
-    "torque_center",
-    "torque_ellipse",
-    "torque_shape",
-    "zonotope_corners",
-    "zonotope_vertex_signs",
-    "zonotope_vertices",
-    "Planar2Indices",
-    "SweepResult",
     "planar2_indices",
-    "planar2_polytope",
-    "sweep",
-    "animal_actuation",
-    "ellipse_field_figure",
-    "gradient_figure",
-    "joint_space_figure",
-    "load_sweep_figure",
-    "study_figures",
-    "two_link_inverse_kinematics",
-    "vertical_plane_figure",
-    "workspace_figure",
-    "zero_force_margin",
-    "LoadForces",
-    "MjxArm",
-    "SensorForces",
-    "check_load",
-    "check_sensor",
-    "edge_commands",
-    "ellipse_commands",
-    "load_forces_figure",
-    "mjcf",
-    "mjx_arm",
-    "predicted_forces",
-    "sensor_forces_figures",
-    "simulate_load_forces",
-    "simulate_sensor_forces",
-    "support_commands",
-    "verify_load",
-    "verify_sensor",
-    "vertex_commands",
-    "PostureResult",
-    "ellipse_support",
-    "grid_search_posture",
-    "optimize_posture",
     "polytope_support",
-    "posture_objective",
-    "posture_at_target",
-    "self_motion_loops",
-    "self_motion_posture",
-    "workspace_radii",
-    "DesignResult",
-    "design_actuation",
-    "region_points",
-    "scan_budget_split",
-    "workspace_objective",
-    "MujocoArm",
-    "mujoco_ime",
-    "mujoco_model_figures",
-    "optimisation_figures",
+    "sweep",
+    "torque_ellipse",
 ]

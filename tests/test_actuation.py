@@ -25,7 +25,7 @@ def _actuation(rng, n, m, kind):
 def test_zonotope_vertices_are_the_hull_of_all_corners_counter_clockwise(m, kind, rng):
     for _ in range(3):
         a, lo, hi, act = _actuation(rng, 2, m, kind)
-        got = np.asarray(jaxime.zonotope_vertices(act))
+        got = np.asarray(jaxime.core.zonotope_vertices(act))
         assert got.shape == (2 * m, 2)
         hull = helpers.convex_hull_2d(ref.corners(a, lo, hi))
         assert len(hull) == 2 * m  # generators in general position
@@ -38,7 +38,7 @@ def test_zonotope_vertices_with_parallel_generators_walk_the_hull_boundary():
     a = np.array([[1.0, 0.0, 2.0], [0.0, 1.0, 0.0]])  # generators 1 and 3 parallel
     lim = np.array([1.0, 0.5, 0.25])
     act = jaxime.Actuation.create(a, lim)
-    got = np.asarray(jaxime.zonotope_vertices(act))
+    got = np.asarray(jaxime.core.zonotope_vertices(act))
     assert got.shape == (6, 2)
     hull = helpers.convex_hull_2d(ref.corners(a, -lim, lim))
     assert helpers.same_cyclic_polygon(helpers.drop_collinear(got, 1e-12), hull, atol=1e-12)
@@ -47,7 +47,7 @@ def test_zonotope_vertices_with_parallel_generators_walk_the_hull_boundary():
 @pytest.mark.parametrize("n,m", [(2, 3), (3, 4)])
 def test_zonotope_corners_are_every_box_corner_mapped_by_A(n, m, rng):
     a, lo, hi, act = _actuation(rng, n, m, "asymmetric")
-    got = np.asarray(jaxime.zonotope_corners(act))
+    got = np.asarray(jaxime.core.zonotope_corners(act))
     want = ref.corners(a, lo, hi)
     assert got.shape == want.shape == (2**m, n)
     got_sorted = got[np.lexsort(got.T[::-1])]
@@ -58,8 +58,8 @@ def test_zonotope_corners_are_every_box_corner_mapped_by_A(n, m, rng):
 @pytest.mark.parametrize("kind", KINDS)
 def test_torque_center_and_generators(kind, rng):
     a, lo, hi, act = _actuation(rng, 3, 5, kind)
-    helpers.assert_close(jaxime.torque_center(act), a @ ((lo + hi) / 2), 1e-14, atol=1e-15)
-    helpers.assert_close(jaxime.generators(act), a @ np.diag((hi - lo) / 2), 1e-14)
+    helpers.assert_close(jaxime.core.torque_center(act), a @ ((lo + hi) / 2), 1e-14, atol=1e-15)
+    helpers.assert_close(jaxime.core.generators(act), a @ np.diag((hi - lo) / 2), 1e-14)
 
 
 # -------------------------------------------------------- normalised ellipse
@@ -70,15 +70,15 @@ def test_torque_center_and_generators(kind, rng):
 def test_torque_shape_is_inverse_of_PtP(weighting, n, m, rng):
     a, lo, hi, act = _actuation(rng, n, m, "asymmetric")
     p = ref.p_matrix(a, lo, hi, weighting)
-    helpers.assert_close(jaxime.torque_shape(act, weighting), np.linalg.inv(p.T @ p), 1e-11)
+    helpers.assert_close(jaxime.core.torque_shape(act, weighting), np.linalg.inv(p.T @ p), 1e-11)
 
 
 def test_weightings_agree_for_equal_limits_and_differ_otherwise(rng):
     a = helpers.random_alignment(rng, 2, 4)
     equal = jaxime.Actuation.create(a, 0.7)
-    helpers.assert_close(jaxime.torque_shape(equal, "paper"), jaxime.torque_shape(equal, "min-norm"), 1e-12)
+    helpers.assert_close(jaxime.core.torque_shape(equal, "paper"), jaxime.core.torque_shape(equal, "min-norm"), 1e-12)
     unequal = jaxime.Actuation.create(a, [0.3, 1.0, 2.0, 0.5])
-    diff = np.asarray(jaxime.torque_shape(unequal, "paper")) - np.asarray(jaxime.torque_shape(unequal, "min-norm"))
+    diff = np.asarray(jaxime.core.torque_shape(unequal, "paper")) - np.asarray(jaxime.core.torque_shape(unequal, "min-norm"))
     assert np.max(np.abs(diff)) > 1e-3
 
 
@@ -90,7 +90,7 @@ def test_torque_ellipse_is_the_scaled_normalised_ellipse(weighting, rng):
     c = ref.c_omp(a, lo, hi, weighting)
     helpers.assert_close(ell.c_omp, c, 1e-9)
     helpers.assert_close(ell.weight, c**2 * p.T @ p, 1e-9)
-    helpers.assert_close(ell.shape, np.linalg.inv(c**2 * p.T @ p), 1e-9)
+    helpers.assert_close(ell.shape_matrix, np.linalg.inv(c**2 * p.T @ p), 1e-9)
     helpers.assert_close(ell.center, ref.torque_center(a, lo, hi), 1e-14)
 
 
@@ -138,7 +138,7 @@ def test_scaled_ellipse_is_inscribed_in_the_zonotope(n, m, kind, weighting, rng)
     """Inside (every facet's support ratio <= 1), touching (max ratio == 1), and 1.001x larger is outside."""
     a, lo, hi, act = _actuation(rng, n, m, kind)
     ell = jaxime.torque_ellipse(act, weighting)
-    shape, center = np.asarray(ell.shape), np.asarray(ell.center)
+    shape, center = np.asarray(ell.shape_matrix), np.asarray(ell.center)
     normals, offsets = ref.zonotope_hrep(a, lo, hi)
     support = np.sqrt(np.einsum("fi,ij,fj->f", normals, shape, normals))
     ratio = support / (offsets - normals @ center)

@@ -40,8 +40,8 @@ def lattice(budget, r):
 @pytest.mark.parametrize("kind", ["mean", "worst"])
 def test_design_is_at_least_the_best_split_of_a_lattice(kind):
     arm = jaxime.PlanarArm.paper_simulation()
-    points = jaxime.region_points(REGION, 5)
-    res = jaxime.design_actuation(arm, BI, 2.0, points=points, kind=kind, inv_mass=2.0, steps=300)
+    points = jaxime.optim.region_points(REGION, 5)
+    res = jaxime.optim.design_actuation(arm, BI, 2.0, points=points, kind=kind, inv_mass=2.0, steps=300)
     x = np.asarray(res.limits)
     assert np.all(x >= 0) and abs(x.sum() - 2.0) < 1e-12
     splits = lattice(2.0, 30)
@@ -58,8 +58,8 @@ def test_design_is_at_least_the_best_split_of_a_lattice(kind):
 
 def test_scan_budget_split_matches_the_core_and_covers_the_simplex():
     arm = jaxime.PlanarArm.paper_simulation()
-    points = jaxime.region_points(REGION, 3)
-    splits, mean, worst = jaxime.scan_budget_split(arm, BI, 2.0, points=points, inv_mass=2.0, resolution=6)
+    points = jaxime.optim.region_points(REGION, 3)
+    splits, mean, worst = jaxime.optim.scan_budget_split(arm, BI, 2.0, points=points, inv_mass=2.0, resolution=6)
     assert splits.shape == (28, 3) and np.allclose(splits.sum(1), 2.0)
     inner = np.all(splits > 0, 1) | (np.sum(splits > 0, 1) == 2)
     vals = split_values(arm, task_postures(arm, points), splits[inner], 2.0)
@@ -72,19 +72,19 @@ def test_scan_budget_split_matches_the_core_and_covers_the_simplex():
 
 def test_the_conventional_arm_is_the_edge_without_the_biarticular_actuator():
     arm = jaxime.PlanarArm.paper_simulation()
-    points = jaxime.region_points(REGION, 4)
+    points = jaxime.optim.region_points(REGION, 4)
     q = jnp.asarray(task_postures(arm, points))
-    conv = jaxime.workspace_objective(arm, jaxime.Actuation.conventional((1.0, 1.0)), q, "mean", inv_mass=2.0)
-    edge = jaxime.workspace_objective(arm, jaxime.Actuation.create(BI, (1.0, 1.0, 0.0)), q, "mean", inv_mass=2.0)
+    conv = jaxime.optim.workspace_objective(arm, jaxime.Actuation.conventional((1.0, 1.0)), q, "mean", inv_mass=2.0)
+    edge = jaxime.optim.workspace_objective(arm, jaxime.Actuation.create(BI, (1.0, 1.0, 0.0)), q, "mean", inv_mass=2.0)
     np.testing.assert_allclose(float(edge), float(conv), rtol=1e-12)
 
 
 def test_soft_minimum_lies_between_min_and_mean_and_tends_to_the_min():
     arm = jaxime.PlanarArm.paper_simulation()
     act = jaxime.Actuation.biarticular()
-    q = jnp.asarray(task_postures(arm, jaxime.region_points(REGION, 4)))
+    q = jnp.asarray(task_postures(arm, jaxime.optim.region_points(REGION, 4)))
     w = np.asarray(jaxime.extended_ime(arm, act, q, inv_mass=2.0).w_m)
-    soft = [float(jaxime.workspace_objective(arm, act, q, "worst", inv_mass=2.0, temperature=t)) for t in (1e-1, 1e-2, 1e-4)]
+    soft = [float(jaxime.optim.workspace_objective(arm, act, q, "worst", inv_mass=2.0, temperature=t)) for t in (1e-1, 1e-2, 1e-4)]
     assert w.min() <= soft[0] <= w.mean() and soft[0] >= soft[1] >= soft[2]
     np.testing.assert_allclose(soft[2], w.min(), atol=1e-4 * np.log(w.size))
 
@@ -92,19 +92,19 @@ def test_soft_minimum_lies_between_min_and_mean_and_tends_to_the_min():
 def test_unreachable_task_points_are_rejected():
     arm = jaxime.PlanarArm.paper_simulation()
     with pytest.raises(ValueError, match="out of the arm's reach"):
-        jaxime.design_actuation(arm, BI, 2.0, points=[[2.5, 0.0], [1.0, 0.5]])
+        jaxime.optim.design_actuation(arm, BI, 2.0, points=[[2.5, 0.0], [1.0, 0.5]])
     with pytest.raises(ValueError, match="give exactly one"):
-        jaxime.design_actuation(arm, BI, 2.0)
+        jaxime.optim.design_actuation(arm, BI, 2.0)
     with pytest.raises(ValueError, match="budget"):
-        jaxime.design_actuation(arm, BI, -1.0, points=[[1.0, 0.5]])
+        jaxime.optim.design_actuation(arm, BI, -1.0, points=[[1.0, 0.5]])
 
 
 @pytest.mark.slow
 def test_designing_the_lengths_too_is_at_least_as_good():
     arm = jaxime.PlanarArm.paper_simulation()
-    points = jaxime.region_points(REGION, 4)
-    split = jaxime.design_actuation(arm, BI, 2.0, points=points, kind="worst", inv_mass=2.0, steps=300)
-    both = jaxime.design_actuation(arm, BI, 2.0, points=points, kind="worst", inv_mass=2.0, steps=300, optimize_lengths=True)
+    points = jaxime.optim.region_points(REGION, 4)
+    split = jaxime.optim.design_actuation(arm, BI, 2.0, points=points, kind="worst", inv_mass=2.0, steps=300)
+    both = jaxime.optim.design_actuation(arm, BI, 2.0, points=points, kind="worst", inv_mass=2.0, steps=300, optimize_lengths=True)
     assert abs(float(jnp.sum(both.lengths)) - 2.0) < 1e-12
     assert float(both.objective) >= float(split.objective) * (1 - 1e-3)
 
@@ -112,12 +112,12 @@ def test_designing_the_lengths_too_is_at_least_as_good():
 def test_command_line_design_matches_the_library(capsys):
     import json
 
-    from jaxime._cli import main
+    from jaxime.cli import main
 
     assert main(["design", "--mass", "0.5", "--points", "5", "--steps", "300", "--json"]) == 0
     out = json.loads(capsys.readouterr().out)
     arm = jaxime.PlanarArm.paper_simulation()
-    ref = jaxime.design_actuation(arm, BI, 2.0, points=jaxime.region_points(REGION, 5), inv_mass=2.0, steps=300)
+    ref = jaxime.optim.design_actuation(arm, BI, 2.0, points=jaxime.optim.region_points(REGION, 5), inv_mass=2.0, steps=300)
     np.testing.assert_allclose(out["limits"], np.asarray(ref.limits), rtol=1e-10)
     assert out["objective"] > out["equal_split"] > out["conventional"]
     assert main(["design", "--limits", "1,1,1"]) == 2

@@ -385,7 +385,7 @@ def test_arm_functions_keep_float32(rng):
     arm = jaxime.PlanarArm.create(**params, dtype=jnp.float32)
     q = jnp.asarray(rng.normal(size=3), jnp.float32)
     dyn = jaxime.dynamics(arm, q, q)
-    for x in (dyn.jacobian, dyn.jdot_qd, dyn.mass_matrix, dyn.bias, dyn.gravity, jaxime.forward_kinematics(arm, q)):
+    for x in (dyn.jacobian, dyn.jdot_qd, dyn.mass_matrix, dyn.bias, dyn.gravity, jaxime.planar.forward_kinematics(arm, q)):
         assert x.dtype == jnp.float32
 
 

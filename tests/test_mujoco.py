@@ -10,7 +10,7 @@ import pytest
 from helpers import assert_close, central_difference
 
 import jaxime
-from jaxime import MujocoArm, mujoco_ime
+from jaxime.models import MujocoArm, mujoco_ime
 
 # ---------------------------------------------------------------- models
 
@@ -380,7 +380,7 @@ def test_bad_axes_point_and_postures(tiny_model, tiny_arm):
 
 
 def test_cli_eval_mjcf_json_matches_library(planar_case, capsys):
-    from jaxime._cli import main
+    from jaxime.cli import main
 
     path, arm, act, _ = planar_case
     assert main(["eval", "--mjcf", path, "--site", "end", "--q", "0.4,1.1", "--inv-mass", "0.5", "--json"]) == 0
@@ -394,7 +394,7 @@ def test_cli_eval_mjcf_json_matches_library(planar_case, capsys):
 
 
 def test_cli_errors_are_one_line(planar_case, capsys):
-    from jaxime._cli import main
+    from jaxime.cli import main
 
     path = planar_case[0]
     assert main(["eval", "--mjcf", path, "--site", "end", "--q", "0.4", "--json"]) == 2
@@ -408,7 +408,7 @@ def test_cli_errors_are_one_line(planar_case, capsys):
 
 
 def test_cli_help_names_the_joint_order(capsys):
-    from jaxime._cli import main
+    from jaxime.cli import main
 
     with pytest.raises(SystemExit):
         main(["eval", "--help"])
@@ -417,7 +417,7 @@ def test_cli_help_names_the_joint_order(capsys):
 
 
 def test_cli_heatmap_writes_an_image(planar_case, tmp_path, capsys):
-    from jaxime._cli import main
+    from jaxime.cli import main
 
     out = tmp_path / "map.png"
     assert (
@@ -453,7 +453,7 @@ def test_mujoco_ime_one_call(planar_case):
 
 
 def _packaged(name):
-    from jaxime._mujoco_figures import packaged_model
+    from jaxime.figures._models import packaged_model
 
     pytest.importorskip({"myoelbow": "myo_sim"}.get(name, "gymnasium"))
     return packaged_model(name)
@@ -476,7 +476,7 @@ def test_reacher_matches_c_engine_and_pycapacity():
     pycapacity = pytest.importorskip("pycapacity.robot")
     ime = jaxime.extended_ime_from_dynamics(dyn, act)
     poly = jaxime.force_polytope_from_dynamics(dyn, act)
-    from jaxime._mujoco_figures import polygon_deviation
+    from jaxime.figures._models import polygon_deviation
 
     for k in range(3):
         J = np.asarray(dyn.jacobian[k])
@@ -514,7 +514,7 @@ def test_myoelbow_matches_c_engine_and_pycapacity():
     # TRIlong, BIClong, BICshort span both joints; TRIlat, TRImed, BRA only the elbow.
     assert np.all(np.abs(a[:, 0, [0, 3, 4]]) > 1e-3) and np.all(np.abs(a[:, 0, [1, 2, 5]]) < 1e-12)
     human = pytest.importorskip("pycapacity.human")
-    from jaxime._mujoco_figures import polygon_deviation
+    from jaxime.figures._models import polygon_deviation
 
     # A handle fixed at the wrist, at rest, in the arm's plane (world y and z; its normal is near world x).
     static, act0 = arm.evaluate(q)

@@ -28,7 +28,7 @@ def index_values(arm, act, q, objective, inv_mass, direction):
         if objective != "force":
             return np.asarray(getattr(ime, objective))
         d = np.asarray(direction, float) / np.linalg.norm(direction)
-        shape, center = np.asarray(ime.shape), np.asarray(ime.center)
+        shape, center = np.asarray(ime.shape_matrix), np.asarray(ime.center)
         return center @ d + np.sqrt(np.einsum("...i,...ij,...j->...", d, shape, d))
     if q.shape[-1] > 2:
         # The redundant polygon takes one posture per call: map it over the batch.
@@ -79,7 +79,7 @@ TWO_LINK = [
 @pytest.mark.parametrize("objective,direction", TWO_LINK)
 def test_two_link_search_is_at_least_the_grid_best(objective, direction):
     arm, act = paper_arm()
-    res = jaxime.optimize_posture(arm, act, objective, inv_mass=2.0, direction=direction)
+    res = jaxime.optim.optimize_posture(arm, act, objective, inv_mass=2.0, direction=direction)
     if direction is None:
         # Without gravity the indices do not depend on q1: a dense 1-D grid over q2 is the whole search.
         q2 = np.linspace(-np.pi, np.pi, 20001)
@@ -98,12 +98,12 @@ def test_two_link_search_is_at_least_the_grid_best(objective, direction):
 
 def test_infinite_load_volume_is_unbounded_and_reached_at_a_singular_posture():
     arm, act = paper_arm()
-    res = jaxime.optimize_posture(arm, act, "w_v", inv_mass=0.0)
+    res = jaxime.optim.optimize_posture(arm, act, "w_v", inv_mass=0.0)
     assert float(res.objective) == np.inf and bool(res.converged)
     q2 = float(res.q[1])
     assert min(abs(q2), abs(abs(q2) - np.pi)) == 0.0
     # w_m stays finite there, and its search converges to the grid's best (a kink: a circle).
-    res_m = jaxime.optimize_posture(arm, act, "w_m", inv_mass=0.0)
+    res_m = jaxime.optim.optimize_posture(arm, act, "w_m", inv_mass=0.0)
     q2s = np.linspace(-np.pi, np.pi, 20001)
     ref = index_values(arm, act, jnp.asarray(np.stack([0 * q2s, q2s], -1)), "w_m", 0.0, None)
     assert bool(res_m.converged)
@@ -113,7 +113,7 @@ def test_infinite_load_volume_is_unbounded_and_reached_at_a_singular_posture():
 def test_joint_limits_hold_and_a_maximum_on_a_limit_is_reached_exactly():
     arm, act = paper_arm()
     # The best w_m is near q2 = +-2.09; limiting q2 to [0.3, 1.2] puts the maximum on the upper limit.
-    res = jaxime.optimize_posture(arm, act, "w_m", inv_mass=2.0, joint_lower=(-1.0, 0.3), joint_upper=(1.0, 1.2))
+    res = jaxime.optim.optimize_posture(arm, act, "w_m", inv_mass=2.0, joint_lower=(-1.0, 0.3), joint_upper=(1.0, 1.2))
     q = np.asarray(res.q)
     assert -1.0 <= q[0] <= 1.0 and q[1] == 1.2
     q2 = np.linspace(0.3, 1.2, 5001)
@@ -127,9 +127,9 @@ def test_joint_limits_hold_and_a_maximum_on_a_limit_is_reached_exactly():
 def test_three_link_search_at_targets_is_at_least_the_self_motion_sweep(objective, direction):
     arm, act = three_link()
     targets = np.array([[0.6, 0.4], [0.05, 0.02], [-0.2, 1.15], [2.0, 0.0]])
-    res = jaxime.optimize_posture(arm, act, objective, inv_mass=2.0, direction=direction, target=targets)
+    res = jaxime.optim.optimize_posture(arm, act, objective, inv_mass=2.0, direction=direction, target=targets)
     assert res.q.shape == (4, 3) and res.objective.shape == (4,)
-    end = np.asarray(jaxime.forward_kinematics(arm, res.q))
+    end = np.asarray(jaxime.planar.forward_kinematics(arm, res.q))
     for i, t in enumerate(targets[:3]):
         assert bool(res.reachable[i]) and bool(res.converged[i])
         np.testing.assert_allclose(end[i], t, atol=1e-12)
@@ -145,10 +145,10 @@ def test_three_link_search_at_targets_is_at_least_the_self_motion_sweep(objectiv
 def test_batched_searches_keep_the_batch_shape():
     arm, act = paper_arm()
     d = np.array([[[1.0, 0.0], [0.0, 1.0], [-1.0, 0.0]], [[0.0, -1.0], [1.0, 1.0], [1.0, -1.0]]])
-    res = jaxime.optimize_posture(arm, act, "force", inv_mass=2.0, direction=d)
+    res = jaxime.optim.optimize_posture(arm, act, "force", inv_mass=2.0, direction=d)
     assert res.q.shape == (2, 3, 2) and res.objective.shape == (2, 3) and res.restart_q.shape == (2, 3, 8, 2)
     # Each case is the search on its own (from other random starts, so to the convergence tolerance).
-    one = jaxime.optimize_posture(arm, act, "force", inv_mass=2.0, direction=d[1, 2])
+    one = jaxime.optim.optimize_posture(arm, act, "force", inv_mass=2.0, direction=d[1, 2])
     np.testing.assert_allclose(float(res.objective[1, 2]), float(one.objective), rtol=1e-7)
 
 
@@ -156,25 +156,25 @@ def test_nan_in_the_objective_stops_the_search_with_the_step_and_posture():
     arm, act = paper_arm()
     bad = act.replace(upper=jnp.array([2 / 3, jnp.nan, 2 / 3]))
     with pytest.raises(ValueError, match=r"'w_m' or its gradient became NaN at step 0 of restart 0.*posture q = \("):
-        jaxime.optimize_posture(arm, bad, "w_m", inv_mass=2.0)
+        jaxime.optim.optimize_posture(arm, bad, "w_m", inv_mass=2.0)
 
 
 def test_too_few_steps_are_not_reported_as_converged():
     arm, act = paper_arm()
-    res = jaxime.optimize_posture(arm, act, "w_m", inv_mass=2.0, learning_rate=1e-7)
+    res = jaxime.optim.optimize_posture(arm, act, "w_m", inv_mass=2.0, learning_rate=1e-7)
     assert not bool(res.converged)
 
 
 def test_arguments_are_checked():
     arm, act = paper_arm()
     with pytest.raises(ValueError, match="objective: expected one of"):
-        jaxime.optimize_posture(arm, act, "w_x")
+        jaxime.optim.optimize_posture(arm, act, "w_x")
     with pytest.raises(ValueError, match="direction: objective 'force' needs"):
-        jaxime.optimize_posture(arm, act, "force")
+        jaxime.optim.optimize_posture(arm, act, "force")
     with pytest.raises(ValueError, match="target: expected shape"):
-        jaxime.optimize_posture(arm, act, target=[1.0, 2.0, 3.0])
+        jaxime.optim.optimize_posture(arm, act, target=[1.0, 2.0, 3.0])
     with pytest.raises(ValueError, match="joint_lower, joint_upper"):
-        jaxime.optimize_posture(arm, act, joint_lower=(0.0, 1.0), joint_upper=(0.5, 0.5))
+        jaxime.optim.optimize_posture(arm, act, joint_lower=(0.0, 1.0), joint_upper=(0.5, 0.5))
 
 
 def test_self_motion_posture_is_exact_and_continuous_through_the_elbow_flip():
@@ -184,10 +184,10 @@ def test_self_motion_posture_is_exact_and_continuous_through_the_elbow_flip():
     phi = rng.uniform(-np.pi, np.pi, 50)
     targets = np.stack([r * np.cos(phi), r * np.sin(phi)], -1)
     angle = np.linspace(-np.pi, np.pi, 2001)
-    posture = jax.jit(jaxime.self_motion_posture, static_argnums=3)
+    posture = jax.jit(jaxime.planar.self_motion_posture, static_argnums=3)
     for loop in (0, 1):
         q, gap = posture(arm, jnp.asarray(angle)[:, None], jnp.asarray(targets), loop)
-        end = np.asarray(jaxime.forward_kinematics(arm, q))
+        end = np.asarray(jaxime.planar.forward_kinematics(arm, q))
         np.testing.assert_allclose(end, np.broadcast_to(targets, end.shape), atol=1e-12)
         assert float(jnp.max(gap)) < 1e-12
         # Neighbouring angles give neighbouring postures (no jump where the elbow branch flips).
@@ -197,8 +197,8 @@ def test_self_motion_posture_is_exact_and_continuous_through_the_elbow_flip():
 
 def test_posture_at_target_meets_reachable_targets_and_reports_the_gap():
     arm, _ = paper_arm()
-    q, gap = jaxime.posture_at_target(arm, jnp.zeros((3, 0)), jnp.array([[1.2, 0.5], [0.0, 0.3], [2.5, 0.0]]), jnp.array([1.0, -1.0, 1.0]))
-    end = np.asarray(jaxime.forward_kinematics(arm, q))
+    q, gap = jaxime.planar.posture_at_target(arm, jnp.zeros((3, 0)), jnp.array([[1.2, 0.5], [0.0, 0.3], [2.5, 0.0]]), jnp.array([1.0, -1.0, 1.0]))
+    end = np.asarray(jaxime.planar.forward_kinematics(arm, q))
     np.testing.assert_allclose(end[:2], [[1.2, 0.5], [0.0, 0.3]], atol=1e-12)
     np.testing.assert_allclose(np.asarray(gap), [0.0, 0.0, 0.5], atol=1e-12)
     assert float(q[0, 1]) > 0 > float(q[1, 1])
@@ -206,7 +206,7 @@ def test_posture_at_target_meets_reachable_targets_and_reports_the_gap():
 
 def test_grid_search_matches_the_dense_grid():
     arm, act = paper_arm()
-    res = jaxime.grid_search_posture(arm, act, "w_r", inv_mass=2.0, resolution=81)
+    res = jaxime.optim.grid_search_posture(arm, act, "w_r", inv_mass=2.0, resolution=81)
     g = np.linspace(-np.pi, np.pi, 81)
     q = np.stack(np.meshgrid(g, g, indexing="ij"), -1).reshape(-1, 2)
     ref = index_values(arm, act, jnp.asarray(q), "w_r", 2.0, None)
@@ -216,7 +216,7 @@ def test_grid_search_matches_the_dense_grid():
 def test_float32_search_keeps_its_dtype():
     arm = jaxime.PlanarArm.paper_simulation(dtype=jnp.float32)
     act = jaxime.Actuation.biarticular(dtype=jnp.float32)
-    res = jaxime.optimize_posture(arm, act, "w_m", inv_mass=2.0)
+    res = jaxime.optim.optimize_posture(arm, act, "w_m", inv_mass=2.0)
     for name in ("q", "objective", "end_point", "restart_q", "restart_objective"):
         assert getattr(res, name).dtype == jnp.float32, name
     # The float64 search's optimum (0.443626 N, see the grid test), to float32 accuracy.
@@ -226,8 +226,8 @@ def test_float32_search_keeps_its_dtype():
 def test_two_link_at_a_target_takes_the_better_elbow_branch():
     arm, act = paper_arm()
     t = np.array([1.0, 0.5])
-    res = jaxime.optimize_posture(arm, act, "inradius", inv_mass=2.0, target=t)
-    both = [jaxime.posture_at_target(arm, jnp.zeros((0,)), jnp.asarray(t), e)[0] for e in (1.0, -1.0)]
+    res = jaxime.optim.optimize_posture(arm, act, "inradius", inv_mass=2.0, target=t)
+    both = [jaxime.planar.posture_at_target(arm, jnp.zeros((0,)), jnp.asarray(t), e)[0] for e in (1.0, -1.0)]
     ref = [float(index_values(arm, act, q, "inradius", 2.0, None)) for q in both]
     np.testing.assert_allclose(float(res.objective), max(ref), rtol=1e-12)
     np.testing.assert_allclose(np.asarray(res.end_point), t, atol=1e-12)
@@ -236,12 +236,12 @@ def test_two_link_at_a_target_takes_the_better_elbow_branch():
 def test_command_line_reports_the_optimum_and_flags_an_unreachable_target(capsys):
     import json
 
-    from jaxime._cli import main
+    from jaxime.cli import main
 
     assert main(["optimize", "--objective", "w_m", "--inv-mass", "2", "--json"]) == 0
     out = json.loads(capsys.readouterr().out)
     arm, act = paper_arm()
-    ref = jaxime.optimize_posture(arm, act, "w_m", inv_mass=2.0)
+    ref = jaxime.optim.optimize_posture(arm, act, "w_m", inv_mass=2.0)
     np.testing.assert_allclose(out["objective"], float(ref.objective), rtol=1e-12)
     assert len(out["q"]) == 2 and out["converged"] and out["reachable"]
     assert main(["optimize", "--objective", "inradius", "--mass", "0.5", "--target", "3,0"]) == 0

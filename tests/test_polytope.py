@@ -127,7 +127,7 @@ def test_ellipse_lies_inside_the_polytope_and_touches_it(seed, m, kind):
     poly, ime, refs, _ = _evaluate(seed, m, kind)
     for k in range(4):
         hull, normals, offsets, _ = refs[k]
-        center, shape = np.asarray(ime.center[k]), np.asarray(ime.shape[k])
+        center, shape = np.asarray(ime.center[k]), np.asarray(ime.shape_matrix[k])
         w, v = np.linalg.eigh(shape)
         root = v @ np.diag(np.sqrt(w)) @ v.T
         t = np.linspace(0, 2 * np.pi, 2000, endpoint=False)
@@ -248,7 +248,7 @@ def test_redundant_ellipse_at_rest_without_gravity_lies_inside_the_slice():
         hull, normals, offsets, rr = ref.force_polytope_slice(d, a, lo, hi, INV_MASSES[k])
         ime = jaxime.extended_ime(arm, act, jnp.asarray(q), None, float(INV_MASSES[k]))
         poly = force_polytope(arm, act, jnp.asarray(q), None, float(INV_MASSES[k]))
-        center, shape = np.asarray(ime.center), np.asarray(ime.shape)
+        center, shape = np.asarray(ime.center), np.asarray(ime.shape_matrix)
         support = np.sqrt(np.einsum("fi,ij,fj->f", normals, shape, normals))
         assert np.all(support + normals @ center <= offsets + 1e-9 * np.max(np.abs(hull)))
         assert float(ime.w_m) <= float(poly.inradius) * (1 + 1e-12)

@@ -54,7 +54,7 @@ MODEL_CASES = {
 def test_built_model_has_the_arms_mass_matrix_jacobian_moment_arms_and_bias(name, rng):
     arm, act = MODEL_CASES[name](rng)
     n = arm.n_links
-    model = mujoco.MjModel.from_xml_string(jaxime.mjcf(arm, act))
+    model = mujoco.MjModel.from_xml_string(jaxime.sim.mjcf(arm, act))
     data = mujoco.MjData(model)
     site = model.site("end").id
     for _ in range(4):
@@ -63,15 +63,15 @@ def test_built_model_has_the_arms_mass_matrix_jacobian_moment_arms_and_bias(name
         mujoco.mj_forward(model, data)
         mass = np.zeros((model.nv, model.nv))
         mujoco.mj_fullM(model, data, mass)
-        helpers.assert_close(mass, jaxime.mass_matrix(arm, jnp.asarray(q)), rtol=1e-13)
+        helpers.assert_close(mass, jaxime.planar.mass_matrix(arm, jnp.asarray(q)), rtol=1e-13)
         jacp = np.zeros((3, model.nv))
         mujoco.mj_jacSite(model, data, jacp, None, site)
         # mj_jacSite fills (3, nv): rows are x, y, z; jaxime's J is (2, N).
-        helpers.assert_close(jacp[:2], jaxime.jacobian(arm, jnp.asarray(q)), rtol=1e-13)
+        helpers.assert_close(jacp[:2], jaxime.planar.jacobian(arm, jnp.asarray(q)), rtol=1e-13)
         np.testing.assert_array_equal(jacp[2], 0)
         # Actuator moments are (nu, nv): row i is what actuator i does to the joints, column i of A.
         helpers.assert_close(_dense_moment(model, data).T, act.alignment, rtol=1e-15)
-        h = jaxime.coriolis(arm, jnp.asarray(q), jnp.asarray(qd)) + jaxime.gravity_torque(arm, jnp.asarray(q))
+        h = jaxime.planar.coriolis(arm, jnp.asarray(q), jnp.asarray(qd)) + jaxime.planar.gravity_torque(arm, jnp.asarray(q))
         helpers.assert_close(data.qfrc_bias, h, rtol=1e-12)
     np.testing.assert_array_equal(model.actuator_ctrlrange, np.stack([np.asarray(act.lower), np.asarray(act.upper)], 1))
     assert model.actuator_ctrllimited.all()
@@ -81,7 +81,7 @@ def test_built_model_has_the_arms_mass_matrix_jacobian_moment_arms_and_bias(name
 def test_mjcf_writes_every_parameter_at_full_precision():
     arm = jaxime.PlanarArm.paper_experiment()
     act = jaxime.Actuation.biarticular((0.2, 0.2, 0.2))
-    model = mujoco.MjModel.from_xml_string(jaxime.mjcf(arm, act, load_mass=1 / 3))
+    model = mujoco.MjModel.from_xml_string(jaxime.sim.mjcf(arm, act, load_mass=1 / 3))
     np.testing.assert_array_equal(model.body_mass[1:3], np.asarray(arm.masses))
     np.testing.assert_array_equal(model.body_inertia[1:3, 2], np.asarray(arm.inertia))
     np.testing.assert_array_equal(model.body_ipos[1:3, 0], np.asarray(arm.com))
@@ -99,16 +99,16 @@ def test_mjcf_rejects_zero_mass_or_inertia_naming_the_parameter(field, value, kw
         arm = arm.replace(**{field: jnp.asarray(value)})
     name = field or "load_mass"
     with pytest.raises(ValueError, match=f"^{name}: expected positive"):
-        jaxime.mjcf(arm, jaxime.Actuation.conventional((0.3, 0.3)), **kwargs)
+        jaxime.sim.mjcf(arm, jaxime.Actuation.conventional((0.3, 0.3)), **kwargs)
 
 
 def test_mjcf_rejects_an_actuator_on_no_joint_and_a_load_with_a_sensor():
     arm = jaxime.PlanarArm.paper_simulation()
     act = jaxime.Actuation.create([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0]], 1.0)
     with pytest.raises(ValueError, match="column 2 is zero"):
-        jaxime.mjcf(arm, act)
+        jaxime.sim.mjcf(arm, act)
     with pytest.raises(ValueError, match="not both"):
-        jaxime.mjcf(arm, jaxime.Actuation.biarticular(), load_mass=1.0, sensor=True)
+        jaxime.sim.mjcf(arm, jaxime.Actuation.biarticular(), load_mass=1.0, sensor=True)
 
 
 # ------------------------------------------------------- commands (no MJX)
@@ -119,9 +119,9 @@ def test_vertex_commands_generate_the_zonotope_vertices_in_order(kind, rng):
     for m in (2, 3, 5):
         lo, hi = helpers.random_limits(rng, m, kind)
         act = jaxime.Actuation.create(helpers.random_alignment(rng, 2, m), lower=lo, upper=hi)
-        c = np.asarray(jaxime.vertex_commands(act))
+        c = np.asarray(jaxime.sim.vertex_commands(act))
         assert np.all((c == lo) | (c == hi))
-        helpers.assert_close(c @ np.asarray(act.alignment).T, jaxime.zonotope_vertices(act), rtol=1e-14)
+        helpers.assert_close(c @ np.asarray(act.alignment).T, jaxime.core.zonotope_vertices(act), rtol=1e-14)
         # Consecutive corners differ in one actuator: the edges' commands stay in the bounds.
         assert np.all(np.sum(c != np.roll(c, -1, 0), 1) == 1)
 
@@ -132,8 +132,8 @@ def test_support_commands_reach_the_polygons_extreme_force_in_each_direction(rng
     q = jnp.asarray(helpers.random_regular_posture(rng, 2))
     angles = np.linspace(0, 2 * np.pi, 40, endpoint=False) + 0.01
     for inv_mass in (0.0, 2.0):
-        c = jaxime.support_commands(arm, act, q, jnp.asarray(angles), inv_mass=inv_mass)
-        f, _ = jaxime.predicted_forces(arm, act, q, c, inv_mass=inv_mass)
+        c = jaxime.sim.support_commands(arm, act, q, jnp.asarray(angles), inv_mass=inv_mass)
+        f, _ = jaxime.sim.predicted_forces(arm, act, q, c, inv_mass=inv_mass)
         poly = jaxime.force_polytope(arm, act, q, inv_mass=inv_mass)
         u = np.stack([np.cos(angles), np.sin(angles)], 1)
         best = np.max(u @ np.asarray(poly.vertices).T, 1)
@@ -157,7 +157,7 @@ def biarticular_load_runs():
     out = {}
     for name, (gravity, qd) in cases.items():
         arm = jaxime.PlanarArm.paper_simulation(gravity=gravity)
-        out[name] = (arm, act, q, qd, masses, jaxime.check_load(arm, act, q, qd, masses, per_edge=2, ellipse_count=8))
+        out[name] = (arm, act, q, qd, masses, jaxime.sim.check_load(arm, act, q, qd, masses, per_edge=2, ellipse_count=8))
     return out
 
 
@@ -165,7 +165,7 @@ def biarticular_load_runs():
 def test_load_forces_match_the_theory_and_the_polygon(case, biarticular_load_runs):
     arm, act, q, qd, masses, r = biarticular_load_runs[case]
     assert not r["clipped"].any()
-    ctrl = np.concatenate([np.asarray(jaxime.vertex_commands(act)), np.asarray(jaxime.edge_commands(act, 2)), jaxime.ellipse_commands(act, 8)[0]])
+    ctrl = np.concatenate([np.asarray(jaxime.sim.vertex_commands(act)), np.asarray(jaxime.sim.edge_commands(act, 2)), jaxime.sim.ellipse_commands(act, 8)[0]])
     biggest = 0.0
     for i, j, k in np.ndindex(r["force"].shape[:3]):
         expected = np.stack([_reference_force(arm, act, q[i], qd[j], 1 / masses[k], c) for c in ctrl])
@@ -175,7 +175,7 @@ def test_load_forces_match_the_theory_and_the_polygon(case, biarticular_load_run
         # The simulated vertex forces are the library's polygon, in the same cyclic order.
         verts, count = r["polygon"][0][i, j, k], r["polygon"][1][i, j, k]
         sim_vertices = r["force"][i, j, k][r["kind"] == 0]
-        if np.linalg.det(np.asarray(jaxime.jacobian(arm, jnp.asarray(q[i])))) < 0:
+        if np.linalg.det(np.asarray(jaxime.planar.jacobian(arm, jnp.asarray(q[i])))) < 0:
             sim_vertices = sim_vertices[::-1]
         assert helpers.same_cyclic_polygon(sim_vertices, verts[:count], atol=1e-9 * np.abs(verts).max())
         if case != "horizontal-at-rest":
@@ -200,7 +200,7 @@ def test_load_acceleration_agrees_with_the_joint_accelerations(biarticular_load_
     """The load sensor's xdd equals J qdd + Jd qd from MJX's own qacc, and F_e = Mp (xdd - g)."""
     for arm, act, q, qd, masses, r in biarticular_load_runs.values():
         qb, qdb = jnp.asarray(q[:, None, None, None]), jnp.asarray(qd[None, :, None, None])
-        xdd = jnp.einsum("...ij,...j->...i", jaxime.jacobian(arm, qb), r["qacc"]) + jaxime.jacobian_dot_qd(arm, qb, qdb)
+        xdd = jnp.einsum("...ij,...j->...i", jaxime.planar.jacobian(arm, qb), r["qacc"]) + jaxime.planar.jacobian_dot_qd(arm, qb, qdb)
         helpers.assert_close(r["acceleration"], xdd, rtol=1e-12)
         helpers.assert_close(r["force"], masses[:, None, None] * (xdd - arm.gravity), rtol=1e-12)
 
@@ -208,10 +208,10 @@ def test_load_acceleration_agrees_with_the_joint_accelerations(biarticular_load_
 def test_load_commands_outside_the_bounds_are_flagged_as_clipped():
     arm = jaxime.PlanarArm.paper_simulation()
     act = jaxime.Actuation.biarticular()
-    sim = jaxime.mjx_arm(arm, act, load_mass=0.5)
+    sim = jaxime.sim.mjx_arm(arm, act, load_mass=0.5)
     q = jnp.asarray([np.pi / 6, 2 * np.pi / 3])
     ctrl = jnp.asarray([[2 / 3, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, -0.7, 0.0]])
-    out = jaxime.simulate_load_forces(sim, q, jnp.zeros_like(q), ctrl)
+    out = jaxime.sim.simulate_load_forces(sim, q, jnp.zeros_like(q), ctrl)
     np.testing.assert_array_equal(np.asarray(out.clipped), [False, True, True])
     helpers.assert_close(out.force[1], out.force[0], rtol=1e-12)
     assert out.force.shape == (3, 2)
@@ -222,8 +222,8 @@ def test_load_rotational_inertia_does_not_change_the_force():
     arm = jaxime.PlanarArm.paper_simulation(gravity=(0.0, -9.81))
     act = jaxime.Actuation.biarticular()
     q, qd = jnp.asarray([0.4, 1.9]), jnp.asarray([1.0, -2.0])
-    ctrl = jnp.asarray(jaxime.vertex_commands(act))
-    forces = [jaxime.simulate_load_forces(jaxime.mjx_arm(arm, act, load_mass=0.5, load_inertia=i), q, qd, ctrl).force for i in (1e-6, 1e-2, 10.0)]
+    ctrl = jnp.asarray(jaxime.sim.vertex_commands(act))
+    forces = [jaxime.sim.simulate_load_forces(jaxime.sim.mjx_arm(arm, act, load_mass=0.5, load_inertia=i), q, qd, ctrl).force for i in (1e-6, 1e-2, 10.0)]
     helpers.assert_close(forces[0], forces[1], rtol=1e-12)
     helpers.assert_close(forces[2], forces[1], rtol=1e-12)
 
@@ -236,7 +236,7 @@ def sensor_run():
     arm = jaxime.PlanarArm.paper_experiment()
     acts = {"conventional": jaxime.Actuation.conventional((0.3, 0.3)), "big bi-articular": jaxime.Actuation.biarticular((0.15, 0.15, 0.3))}
     postures = {"flexed": (0.460, 2.213)}
-    return arm, acts, postures, jaxime.check_sensor(arm, acts, postures, directions=8, steps=100)
+    return arm, acts, postures, jaxime.sim.check_sensor(arm, acts, postures, directions=8, steps=100)
 
 
 def test_sensor_readings_are_within_one_percent_of_the_polygon_vertices(sensor_run):
@@ -260,7 +260,7 @@ def test_sensor_force_sign_convention(sensor_run):
     """The reading is the force the arm applies to the sensor: J^T F = A tau_act at rest, qfrc_constraint = -J^T F."""
     arm, acts, postures, r = sensor_run
     for (aname, pname), d in r["cases"].items():
-        jt_f = np.asarray(jaxime.jacobian(arm, jnp.asarray(postures[pname]))).T @ d["force"].T
+        jt_f = np.asarray(jaxime.planar.jacobian(arm, jnp.asarray(postures[pname]))).T @ d["force"].T
         helpers.assert_close(jt_f.T, d["ctrl"] @ np.asarray(acts[aname].alignment).T, rtol=1e-4)
         helpers.assert_close(d["qfrc_constraint"], -jt_f.T, rtol=1e-6)
 
@@ -269,7 +269,7 @@ def test_sensor_force_sign_convention(sensor_run):
 
 
 def test_cli_mjcf_prints_a_model_mujoco_compiles(capsys):
-    from jaxime._cli import main
+    from jaxime.cli import main
 
     assert main(["mjcf", "--arm", "paper-exp", "--limits", "0.15,0.15,0.3", "--sensor", "--q", "0.765,1.567"]) == 0
     model = mujoco.MjModel.from_xml_string(capsys.readouterr().out)
@@ -285,7 +285,7 @@ def test_cli_mjcf_prints_a_model_mujoco_compiles(capsys):
 
 @pytest.mark.slow
 def test_cli_verify_quick_writes_figures_and_json(tmp_path, capsys):
-    from jaxime._cli import main
+    from jaxime.cli import main
 
     assert main(["verify", "--quick", "--json", "--out", str(tmp_path)]) == 0
     out = json.loads(capsys.readouterr().out)

@@ -9,7 +9,7 @@ import jax.numpy as jnp
 
 import jaxime
 import reference as ref
-from jaxime import _plot, _studies
+from jaxime.figures import _plot, _studies
 
 SIM = dict(lengths=np.array([1.0, 1.0]), masses=np.array([1.0, 0.5]), com=np.array([0.5, 0.5]), inertia=np.array([1.0, 0.5]) / 12)
 CASES = {"conventional": (np.eye(2), np.ones(2)), "bi-articular": (np.array([[1.0, 0, 1], [0, 1, 1]]), np.full(3, 2 / 3))}
@@ -58,7 +58,7 @@ def test_inverse_kinematics_branches_reach_the_point_and_agree(rng):
         q, ok = jaxime.two_link_inverse_kinematics(arm, x, elbow)
         assert np.all(np.asarray(ok))
         assert np.all(elbow * np.asarray(q)[:, 1] > 0)
-        np.testing.assert_allclose(np.asarray(jaxime.forward_kinematics(arm, q)), x, atol=1e-12)
+        np.testing.assert_allclose(np.asarray(jaxime.planar.forward_kinematics(arm, q)), x, atol=1e-12)
     qp, _ = jaxime.two_link_inverse_kinematics(arm, x, 1)
     qm, _ = jaxime.two_link_inverse_kinematics(arm, x, -1)
     A, lim = CASES["bi-articular"]

@@ -12,7 +12,7 @@ import jax
 import jax.numpy as jnp
 
 import jaxime
-from jaxime import _sweep
+from jaxime.core import _sweep
 
 ALL = ("min", "max", "mean", "argmin", "argmax")
 
@@ -116,7 +116,7 @@ _SHARDED = textwrap.dedent(
     import jax.numpy as jnp
     import numpy as np
     import jaxime
-    from jaxime import _sweep
+    from jaxime.core import _sweep
 
     assert len(jax.devices()) == 4, jax.devices()
     arm, act = jaxime.PlanarArm.paper_simulation(), jaxime.Actuation.biarticular()

@@ -181,7 +181,7 @@ def test_unknown_weighting_raises_naming_the_argument(arm_act):
     arm, act = arm_act
     for fn in (jaxime.extended_ime, jaxime.extended_ime_acceleration):
         _raises(ValueError, "weighting", fn, arm, act, [0.1, 0.2], weighting="max-norm")
-    _raises(ValueError, "weighting", jaxime.torque_shape, act, "L2")
+    _raises(ValueError, "weighting", jaxime.core.torque_shape, act, "L2")
     _raises(ValueError, "weighting", jaxime.compensation_factor, act, "L2")
     _raises(ValueError, "weighting", jaxime.torque_ellipse, act, "L2")
 
@@ -215,4 +215,4 @@ def test_more_task_axes_than_joints_raises():
 
 
 def test_zonotope_vertices_need_two_joints():
-    _raises(ValueError, "alignment", jaxime.zonotope_vertices, jaxime.Actuation.conventional((1.0, 1.0, 1.0)))
+    _raises(ValueError, "alignment", jaxime.core.zonotope_vertices, jaxime.Actuation.conventional((1.0, 1.0, 1.0)))

@@ -1,0 +1,81 @@
+"""The seam between models and measures: what a measure needs of an arm at one posture.
+
+Every model (:class:`~jaxime.PlanarArm`, a MuJoCo model, a user's own) produces a
+:class:`Dynamics`; every measure consumes one. Leading axes ``...`` are a batch.
+"""
+
+import jax.numpy as jnp
+
+from ._actuation import Actuation
+from ._pytree import pytree_dataclass
+from ._validate import as_float_array, check_finite, check_nonnegative
+
+#: How a redundant arm (more joints than task axes) moves; see :func:`~jaxime.extended_ime_from_dynamics`.
+READINGS = ("min-norm", "dynamic")
+
+
+@pytree_dataclass
+class Dynamics:
+    """What the manipulability measures need of an arm at one posture.
+
+    Any source can provide it (the planar model, MuJoCo, a user's own model);
+    arrays may carry leading batch axes ``...``.
+
+    Attributes:
+      jacobian: ``J``, ``(..., m, N)``: task velocity per joint velocity.
+      jdot_qd: ``Jd qd``, ``(..., m)``: task acceleration at zero joint acceleration.
+      mass_matrix: ``M``, ``(..., N, N)``, symmetric positive definite.
+      bias: ``h = C(q, qd) + G(q)``, ``(..., N)``: joint torque at zero acceleration.
+      gravity: gravity acceleration in task space, ``(..., m)``.
+    """
+
+    jacobian: jnp.ndarray
+    jdot_qd: jnp.ndarray
+    mass_matrix: jnp.ndarray
+    bias: jnp.ndarray
+    gravity: jnp.ndarray
+
+
+def check_dynamics(dyn, actuation):
+    """Raises, naming the field, unless ``dyn`` and ``actuation`` fit together (trace-time shapes)."""
+    if not isinstance(dyn, Dynamics):
+        raise TypeError(f"dynamics: expected a jaxime.Dynamics, got {type(dyn).__name__}")
+    if not isinstance(actuation, Actuation):
+        raise TypeError(f"actuation: expected a jaxime.Actuation, got {type(actuation).__name__}")
+    if dyn.jacobian.ndim < 2:
+        raise ValueError(f"dynamics.jacobian: expected shape (..., m, N), got {tuple(dyn.jacobian.shape)}")
+    m, n = dyn.jacobian.shape[-2:]
+    if n < m:
+        raise ValueError(
+            f"dynamics.jacobian: {n} joints cannot move {m} task axes independently (shape (..., {m}, {n})); "
+            "keep at most as many task axes as joints"
+        )
+    checks = (("mass_matrix", dyn.mass_matrix, (n, n)), ("jdot_qd", dyn.jdot_qd, (m,)), ("bias", dyn.bias, (n,)), ("gravity", dyn.gravity, (m,)))
+    for name, x, tail in checks:
+        if tuple(x.shape[-len(tail) :]) != tail:
+            raise ValueError(f"dynamics.{name}: expected shape (..., {', '.join(map(str, tail))}), got {tuple(x.shape)}")
+    if actuation.n_joints != n:
+        raise ValueError(f"actuation: drives {actuation.n_joints} joints, the arm has {n} (alignment shape {tuple(actuation.alignment.shape)})")
+
+
+def check_reading(redundancy):
+    if redundancy not in READINGS:
+        raise ValueError(f"redundancy: expected one of {READINGS}, got {redundancy!r}")
+
+
+def load_parameter(name, x, dtype):
+    """``inv_mass`` or ``mass`` as an array of ``dtype``, checked ``>= 0`` and finite where concrete."""
+    x = as_float_array(name, x, dtype)
+    check_nonnegative(name, x)
+    check_finite(name, x)
+    return x
+
+
+def held_end_point(dyn, inv_mass):
+    """At ``inv_mass = 0`` the end point is held still (``xdd = 0``): the task-space gravity drops out.
+
+    ``F = Mp (xdd - gravity)`` with ``Mp -> inf`` would be a load falling at
+    gravity and dragging the arm with it; an immovable load, or a force sensor,
+    holds the end point instead. The arm's own weight stays in ``dyn.bias``.
+    """
+    return dyn.replace(gravity=jnp.where((inv_mass == 0)[..., None], 0, dyn.gravity))

@@ -1,0 +1,281 @@
+"""Small-matrix linear algebra written as fused elementwise arithmetic.
+
+Batched LAPACK calls on 2x2 or 3x3 matrices are thousands of times slower on a
+GPU than the closed forms below, and ``jnp.matmul`` on tiny dimensions lowers to
+batched GEMM calls that XLA does not fuse. Everything here takes arrays whose
+last one or two axes are the (small) matrix axes and broadcasts over the rest.
+"""
+
+import jax.numpy as jnp
+
+
+def mm(a, b):
+    """Matrix product ``a @ b`` over the last two axes, as unrolled multiply-adds.
+
+    A Python-unrolled sum keeps the product elementwise, so XLA fuses it with its
+    neighbours; a reduction over a tiny axis becomes a kernel of its own.
+    """
+    out = a[..., :, 0:1] * b[..., 0:1, :]
+    for k in range(1, a.shape[-1]):
+        out = out + a[..., :, k : k + 1] * b[..., k : k + 1, :]
+    return out
+
+
+def mv(a, x):
+    """Matrix-vector product ``a @ x`` over the last axes, unrolled like :func:`mm`."""
+    out = a[..., 0] * x[..., None, 0]
+    for k in range(1, a.shape[-1]):
+        out = out + a[..., k] * x[..., None, k]
+    return out
+
+
+def sum_last(x):
+    """``x.sum(-1)`` over a small last axis, unrolled."""
+    out = x[..., 0]
+    for k in range(1, x.shape[-1]):
+        out = out + x[..., k]
+    return out
+
+
+def mT(a):
+    """Transpose of the last two axes."""
+    return jnp.swapaxes(a, -1, -2)
+
+
+def quad(a, s):
+    """``a @ s @ a.T`` (the congruence that maps a shape matrix)."""
+    return mm(mm(a, s), mT(a))
+
+
+def det2(a):
+    return a[..., 0, 0] * a[..., 1, 1] - a[..., 0, 1] * a[..., 1, 0]
+
+
+def adj2(a):
+    """Adjugate of a 2x2 matrix: ``adj(a) @ a = det(a) I``."""
+    return jnp.stack(
+        [
+            jnp.stack([a[..., 1, 1], -a[..., 0, 1]], -1),
+            jnp.stack([-a[..., 1, 0], a[..., 0, 0]], -1),
+        ],
+        -2,
+    )
+
+
+def det3(a):
+    return (
+        a[..., 0, 0] * (a[..., 1, 1] * a[..., 2, 2] - a[..., 1, 2] * a[..., 2, 1])
+        - a[..., 0, 1] * (a[..., 1, 0] * a[..., 2, 2] - a[..., 1, 2] * a[..., 2, 0])
+        + a[..., 0, 2] * (a[..., 1, 0] * a[..., 2, 1] - a[..., 1, 1] * a[..., 2, 0])
+    )
+
+
+def adj3(a):
+    """Adjugate of a 3x3 matrix (transposed cofactors)."""
+
+    def c(i, j):
+        r = [k for k in range(3) if k != i]
+        s = [k for k in range(3) if k != j]
+        minor = a[..., r[0], s[0]] * a[..., r[1], s[1]] - a[..., r[0], s[1]] * a[..., r[1], s[0]]
+        return minor if (i + j) % 2 == 0 else -minor
+
+    return jnp.stack([jnp.stack([c(j, i) for j in range(3)], -1) for i in range(3)], -2)
+
+
+def det(a):
+    n = a.shape[-1]
+    if n == 1:
+        return a[..., 0, 0]
+    if n == 2:
+        return det2(a)
+    if n == 3:
+        return det3(a)
+    return jnp.linalg.det(a)
+
+
+def adj(a):
+    """Adjugate, closed form up to 3x3 (``det(a) inv(a)`` beyond)."""
+    n = a.shape[-1]
+    if n == 1:
+        return jnp.ones_like(a)
+    if n == 2:
+        return adj2(a)
+    if n == 3:
+        return adj3(a)
+    return jnp.linalg.det(a)[..., None, None] * jnp.linalg.inv(a)
+
+
+def inv(a):
+    """Inverse of a small nonsingular matrix (closed form up to 3x3)."""
+    n = a.shape[-1]
+    if n <= 3:
+        return adj(a) / det(a)[..., None, None]
+    return jnp.linalg.inv(a)
+
+
+def safe_sqrt(x):
+    """``sqrt(max(x, 0))`` whose gradient is 0, not inf or NaN, at 0 (NaN stays NaN)."""
+    zero = x <= 0
+    return jnp.where(zero, 0, jnp.sqrt(jnp.where(zero, 1, x)))
+
+
+def safe_norm(x):
+    """Euclidean norm over the last axis, with a zero (sub)gradient at the origin."""
+    return safe_sqrt(sum_last(x * x))
+
+
+def eigh2(s):
+    """Eigenvalues ``(largest, smallest)`` of symmetric 2x2 matrices, closed form.
+
+    The smallest comes from ``det / largest``, which is free of the cancellation
+    in ``(tr - disc) / 2``; callers pass the determinant separately when they
+    know a more accurate product form of it.
+    """
+    a, b, d = s[..., 0, 0], 0.5 * (s[..., 0, 1] + s[..., 1, 0]), s[..., 1, 1]
+    disc = safe_sqrt((a - d) ** 2 + 4 * b * b)
+    return 0.5 * (a + d + disc)
+
+
+def eigvalsh_desc(s, det_s=None):
+    """Eigenvalues of symmetric PSD matrices ``(..., m, m)``, descending, clipped at 0."""
+    m = s.shape[-1]
+    if m == 1:
+        return s[..., 0, :]
+    if m == 2:
+        big = eigh2(s)
+        det_s = det2(s) if det_s is None else det_s
+        small = jnp.where(big == 0, 0, jnp.maximum(det_s, 0) / jnp.where(big == 0, 1, big))
+        return jnp.stack([big, small], -1)
+    sym = 0.5 * (s + mT(s))
+    return jnp.maximum(jnp.linalg.eigvalsh(sym)[..., ::-1], 0)
+
+
+def safe_div(num, den, zero_den=jnp.inf):
+    """``num / den`` where ``den != 0``; ``sign(num) * zero_den`` (0 for num == 0) where it is."""
+    ok = den != 0
+    q = num / jnp.where(ok, den, 1)
+    return jnp.where(ok, q, jnp.where(num == 0, 0, jnp.sign(num) * zero_den))
+
+
+def _pairs(n):
+    return [(i, j) for i in range(n) for j in range(i + 1, n)]
+
+
+def row_minors2(q):
+    """The ``2x2`` minors of an ``(..., N, 2)`` matrix over row pairs ``i < j``, ``(..., N(N-1)/2)``."""
+    n = q.shape[-2]
+    return jnp.stack([q[..., i, 0] * q[..., j, 1] - q[..., j, 0] * q[..., i, 1] for i, j in _pairs(n)], -1)
+
+
+def compound2(a):
+    """Second compound matrix of ``(..., N, N)``: its ``2x2`` minors over row and column pairs."""
+    p = _pairs(a.shape[-1])
+    return jnp.stack(
+        [jnp.stack([a[..., i, k] * a[..., j, l] - a[..., i, l] * a[..., j, k] for k, l in p], -1) for i, j in p], -2
+    )
+
+
+def det_congruence2(q, e):
+    """``det(q^T e q)`` for ``q`` of shape ``(..., N, 2)``, by Cauchy-Binet.
+
+    ``sum_{I,J} det(q_I) det(e_IJ) det(q_J)`` over row pairs: free of the
+    cancellation in ``g11 g22 - g12^2`` when ``q`` is nearly rank one.
+    """
+    m = row_minors2(q)
+    return sum_last(m * mv(compound2(e), m))
+
+
+def _cholesky_lists(a):
+    """Lower Cholesky factor of ``(..., N, N)`` as nested lists of ``(...)`` arrays (``None`` above the diagonal)."""
+    n = a.shape[-1]
+    L = [[None] * n for _ in range(n)]
+    for j in range(n):
+        s = a[..., j, j]
+        for k in range(j):
+            s = s - L[j][k] * L[j][k]
+        L[j][j] = jnp.sqrt(s)
+        for i in range(j + 1, n):
+            t = a[..., i, j]
+            for k in range(j):
+                t = t - L[i][k] * L[j][k]
+            L[i][j] = t / L[j][j]
+    return L
+
+
+def solve_spd(a, b):
+    """``a^-1 b`` for symmetric positive definite ``a (..., N, N)`` and ``b (..., N, K)``.
+
+    Closed-form inverse up to 3x3, an unrolled Cholesky factorisation up to 8x8
+    (elementwise, so XLA fuses it), LAPACK beyond.
+    """
+    n = a.shape[-1]
+    if n <= 3:
+        return mm(inv(a), b)
+    if n > 8:
+        return jnp.linalg.solve(a, b)
+    L = _cholesky_lists(a)
+    cols = []
+    for c in range(b.shape[-1]):
+        y = []
+        for i in range(n):
+            t = b[..., i, c]
+            for k in range(i):
+                t = t - L[i][k] * y[k]
+            y.append(t / L[i][i])
+        x = [None] * n
+        for i in reversed(range(n)):
+            t = y[i]
+            for k in range(i + 1, n):
+                t = t - L[k][i] * x[k]
+            x[i] = t / L[i][i]
+        cols.append(jnp.stack(x, -1))
+    return jnp.stack(cols, -1)
+
+
+def weighted_least_squares(x, z, e, tol):
+    """``min_c (x c - z)^T e (x c - z)`` by modified Gram-Schmidt in the ``e`` inner product.
+
+    Accurate to ``eps`` times the condition of ``x``'s columns (not its square,
+    as the normal equations are), and rank-revealing: a column whose part
+    orthogonal to the earlier ones has an ``e``-norm below ``tol`` times its own
+    counts as dependent and gets coefficient 0.
+
+    Args:
+      x: ``(..., N, m)`` columns; z: ``(..., N)``; e: ``(..., N, N)`` symmetric
+        positive definite; tol: relative cut-off for dependent columns.
+
+    Returns:
+      ``(c (..., m), r2 (...))``: a minimiser and the minimum, ``r2 >= 0``.
+    """
+    m = x.shape[-1]
+    dot = lambda u, v: sum_last(u * mv(e, v))
+    qs, r = [], [[None] * m for _ in range(m)]
+    for k in range(m):
+        v = x[..., :, k]
+        n0 = safe_sqrt(dot(v, v))
+        coef = [jnp.zeros_like(n0) for _ in range(k)]
+        for _ in range(2):  # twice is enough (Giraud et al.)
+            for j in range(k):
+                p = dot(qs[j], v)
+                coef[j] = coef[j] + p
+                v = v - p[..., None] * qs[j]
+        n = safe_sqrt(dot(v, v))
+        dep = n <= tol * n0
+        qs.append(jnp.where(dep[..., None], 0, v / jnp.where(dep, 1, n)[..., None]))
+        for j in range(k):
+            r[j][k] = coef[j]
+        r[k][k] = jnp.where(dep, 0, n)
+    t, proj = z, [jnp.zeros_like(z[..., 0]) for _ in range(m)]
+    for _ in range(2):
+        for j in range(m):
+            p = dot(qs[j], t)
+            proj[j] = proj[j] + p
+            t = t - p[..., None] * qs[j]
+    r2 = jnp.maximum(dot(t, t), 0)
+    c = [None] * m
+    for k in reversed(range(m)):
+        s = proj[k]
+        for j in range(k + 1, m):
+            s = s - r[k][j] * c[j]
+        c[k] = safe_div(s, r[k][k], 0)
+    return jnp.stack(c, -1), r2

@@ -1,0 +1,216 @@
+"""The exact set of task forces (or accelerations) the actuators can produce: a polygon in the plane.
+
+The actuators reach the joint torques ``Z = A box(lower, upper)`` (a zonotope).
+Square arm: the set is the zonogon ``Q^-1 (Z - b)``, one facet pair per
+actuator. Redundant arm:
+
+- min-norm reading: ``{x : Q x + b in Z}``, the slice of ``Z`` by the plane of
+  torques the arm can put into the task, pulled back to task space; its
+  half-planes are ``Z``'s facets (one pair per ``N - 1`` actuators), its vertices
+  their pairwise intersections that satisfy all of them. It is empty when no
+  command holds the posture.
+- dynamic reading: the image ``S^-1 (B Z - c)``, a zonogon with one facet pair per
+  actuator; it contains the min-norm set.
+"""
+
+import functools
+
+import jax
+import jax.numpy as jnp
+
+from . import _actuation as act_lib
+from . import _linalg as la
+from ._dynamics import check_dynamics, check_reading, held_end_point, load_parameter
+from ._ellipse import torque_ellipse
+from ._maps import dynamic_map, min_norm_map, square_map
+from ._polygon import halfplane_polygon, unit, zonogon_preimage
+from ._pytree import pytree_dataclass
+
+
+@pytree_dataclass
+class Polytope:
+    """The exact set of task forces (accelerations) at each posture; leading axes ``...`` are the batch.
+
+    The set is ``{x : normals @ x <= offsets}`` [N or m/s^2].
+
+    Attributes:
+      vertices: ``(..., K, m)``, counter-clockwise in the plane; slots past
+        ``count`` repeat the first vertex, so the array always draws a closed polygon.
+      vertex_mask: ``(..., K)`` bool, the slots that hold a vertex.
+      count: ``(...)`` int32, the number of vertices.
+      normals: ``(..., H, m)``, unit outward facet normals (zero for a facet that
+        does not exist at this posture).
+      offsets: ``(..., H)``, ``inf`` for a facet that does not exist.
+      center: ``(..., m)``, the extended IME's centre (the image of the torque
+        zonotope's centre).
+      bias: ``(..., m)``, the force (acceleration) at zero joint torque, as
+        :attr:`~jaxime.ExtendedIME.bias`.
+      inradius: ``(...)``, the distance from ``center`` to the nearest facet (0 if
+        outside or empty): the force guaranteed in every direction about the
+        centre, which the ellipse's ``w_m`` approximates from below.
+      zero_margin: ``(...)``, the distance from zero force (acceleration) to the
+        boundary, 0 where zero lies outside: what the arm can push in every
+        direction starting from rest (under gravity, while holding itself up).
+      empty: ``(...)`` bool, no actuator command holds the posture (min-norm reading).
+      unbounded: ``(...)`` bool, a singular posture at the held end point: the set is
+        a strip, unbounded along the singular direction; its vertices are not finite.
+    """
+
+    vertices: jnp.ndarray
+    vertex_mask: jnp.ndarray
+    count: jnp.ndarray
+    normals: jnp.ndarray
+    offsets: jnp.ndarray
+    center: jnp.ndarray
+    bias: jnp.ndarray
+    inradius: jnp.ndarray
+    zero_margin: jnp.ndarray
+    empty: jnp.ndarray
+    unbounded: jnp.ndarray
+
+
+def _result(verts, count, normals, offsets, center, bias, inradius, empty, unbounded):
+    inradius = jnp.where(empty, 0, jnp.maximum(inradius, 0))
+    zero_margin = jnp.where(empty, 0, jnp.maximum(jnp.min(offsets, -1), 0))
+    count = count.astype(jnp.int32)
+    mask = jnp.arange(verts.shape[-2], dtype=jnp.int32) < count[..., None]
+    return Polytope(verts, mask, count, normals, offsets, center, bias, inradius, zero_margin, empty, unbounded)
+
+
+def _square(dyn, actuation, alpha, beta, gamma):
+    J = dyn.jacobian
+    tau_c = act_lib.torque_center(actuation)
+    sm = square_map(dyn, tau_c, alpha, beta, gamma)
+    held, det_j = sm.held, sm.det_j
+    adj_jt = la.mT(la.adj(J))
+    h2 = held[..., None, None]
+    # Q^-1: J K^-1 for finite loads, J^-T / alpha = adj(J)^T / (alpha det J) at the held end point.
+    inv_num = jnp.where(h2, adj_jt, sm.T)
+    inv_den = jnp.where(held, alpha * det_j, 1)
+    # Q^T: adj(J)^T K / det J for finite loads, alpha J at the held end point.
+    qt_num = jnp.where(h2, alpha[..., None, None] * J, la.mm(adj_jt, sm.K))
+    qt_den = jnp.where(held, 1, det_j)
+    gens = act_lib.generators(actuation)
+    verts, normals, offsets, inradius, _ = zonogon_preimage(gens, tau_c, inv_num, inv_den, qt_num, qt_den, sm.bias)
+    count = jnp.full(inradius.shape, verts.shape[-2], jnp.int32)
+    false = jnp.zeros(inradius.shape, bool)
+    return _result(verts, count, normals, offsets, sm.center, sm.bias, inradius, false, held & (det_j == 0))
+
+
+def _dynamic(dyn, actuation, alpha, beta, gamma):
+    dm = dynamic_map(dyn, alpha, beta, gamma)
+    S, B = dm.S, dm.B
+    unbounded = (beta == 0) & dm.singular
+    det_s = jnp.where(unbounded, 0, la.det(S))
+    adj_s = la.adj(S)
+    gens = la.mm(B, act_lib.generators(actuation))  # the torque zonotope's image under B
+    tz = la.mv(B, act_lib.torque_center(actuation))
+    bias = la.safe_div(la.mv(adj_s, -dm.c), det_s[..., None])
+    center = la.safe_div(la.mv(adj_s, tz - dm.c), det_s[..., None])
+    one = jnp.ones_like(det_s)
+    verts, normals, offsets, inradius, _ = zonogon_preimage(gens, tz, adj_s, det_s, S, one, bias)
+    count = jnp.full(inradius.shape, verts.shape[-2], jnp.int32)
+    false = jnp.zeros(inradius.shape, bool)
+    return _result(verts, count, normals, offsets, center, bias, inradius, false, unbounded)
+
+
+def _min_norm(dyn, actuation, alpha, beta, gamma, weighting="min-norm"):
+    mn = min_norm_map(dyn, alpha, beta, gamma)
+    m, N = dyn.jacobian.shape[-2:]
+    tau_c = act_lib.torque_center(actuation)
+    n = act_lib.facet_normals(actuation)  # (..., F, N)
+    h = act_lib.support_offsets(actuation, n)
+    # |n . (Q x + b - tau_c)| <= h  <=>  (Q^T n) . x <= h -+ n . (b - tau_c).
+    d = la.sum_last(n * (mn.b - tau_c)[..., None, :])
+    u, size = unit(la.mv(la.mT(mn.Q)[..., None, :, :], n))
+    normals = jnp.concatenate([u, -u], -2)
+    offsets = jnp.concatenate([la.safe_div(h - d, size), la.safe_div(h + d, size)], -1)
+    # A facet whose normal maps to (round-off) zero is parallel to the plane of torques: it
+    # bounds nothing in task space, but the plane must lie between the pair.
+    real = size > 64 * jnp.finfo(size.dtype).eps * jnp.max(size, -1, keepdims=True)
+    missed = jnp.any(~real & (jnp.abs(d) > h * (1 + 64 * jnp.finfo(size.dtype).eps)), -1)
+    exists = jnp.concatenate([real, real], -1)
+    offsets = jnp.where(exists, offsets, jnp.inf)
+    verts, count = halfplane_polygon(normals, jnp.where(exists, offsets, 0), exists)
+    empty = missed | (count == 0)
+    count = jnp.where(empty, 0, count)
+    ell = torque_ellipse(actuation, weighting)
+    tol = 16 * max(m, N) * jnp.finfo(mn.Q.dtype).eps
+    coef_c, _ = la.weighted_least_squares(mn.span, tau_c - mn.b, ell.weight, tol)
+    coef_b, _ = la.weighted_least_squares(mn.span, -mn.b, ell.weight, tol)
+    center, bias = la.mv(mn.jjt, coef_c), la.mv(mn.jjt, coef_b)
+    dist = jnp.where(exists, offsets - la.sum_last(normals * center[..., None, :]), jnp.inf)
+    inradius = jnp.where(mn.singular & (beta > 0), 0, jnp.min(dist, -1))
+    false = jnp.zeros(inradius.shape, bool)
+    return _result(verts, count, normals, offsets, center, bias, inradius, empty, false)
+
+
+def _polytope(dyn, actuation, alpha, beta, gamma, redundancy):
+    m, n = dyn.jacobian.shape[-2:]
+    if n == m:
+        return _square(dyn, actuation, alpha, beta, gamma)
+    if redundancy == "dynamic":
+        return _dynamic(dyn, actuation, alpha, beta, gamma)
+    return _min_norm(dyn, actuation, alpha, beta, gamma)
+
+
+@functools.partial(jax.jit, static_argnames=("space", "redundancy"))
+def _polytope_jit(dyn, actuation, load, space, redundancy):
+    one, zero = jnp.ones_like(load), jnp.zeros_like(load)
+    if space == "force":
+        return _polytope(held_end_point(dyn, load), actuation, one, load, zero, redundancy)
+    return _polytope(dyn, actuation, load, one, one, redundancy)
+
+
+def _check_planar(dyn):
+    if dyn.jacobian.shape[-2] != 2:
+        raise ValueError(
+            f"dynamics.jacobian: the exact polytope needs a planar task space (m = 2), got m = {dyn.jacobian.shape[-2]}"
+        )
+
+
+def force_polytope_from_dynamics(dyn, actuation, inv_mass=0.0, *, redundancy="min-norm"):
+    """The exact set of end-point forces from any source of dynamics (planar task space).
+
+    ``{F : Q F + b in A box(lower, upper)}`` (min-norm reading, the default) or the
+    image of the torque zonotope under the arm's dynamics (``"dynamic"``); see
+    :func:`~jaxime.extended_ime_from_dynamics` for the load, the held end point
+    (``inv_mass = 0``) and the two readings.
+
+    Args:
+      dyn: a :class:`~jaxime.Dynamics` with ``m = 2`` task axes and ``N >= 2`` joints.
+      actuation: an :class:`~jaxime.Actuation` on the ``N`` joints (batch axes allowed).
+      inv_mass: ``1 / Mp`` [1/kg], ``>= 0``; 0 is the end point held still.
+      redundancy: ``"min-norm"`` (default) or ``"dynamic"``.
+
+    Returns:
+      A :class:`Polytope` [N]. A square arm and the dynamic reading give ``2M``
+      vertices and facets (one pair per actuator); the min-norm reading of a
+      redundant arm at most ``2F`` (``F`` facet pairs of the torque zonotope).
+    """
+    check_dynamics(dyn, actuation)
+    check_reading(redundancy)
+    _check_planar(dyn)
+    load = load_parameter("inv_mass", inv_mass, dyn.jacobian.dtype)
+    return _polytope_jit(dyn, actuation, load, "force", redundancy)
+
+
+def acceleration_polytope_from_dynamics(dyn, actuation, mass=0.0, *, redundancy="min-norm"):
+    """The exact set of end-point accelerations [m/s^2] under a load of ``mass`` (planar task space).
+
+    ``{xdd : R xdd + b in Z}`` with ``R = mass J^T + M J^+`` (min-norm), or the
+    image of ``Z`` (``"dynamic"``). At ``mass = 0`` the dynamic reading is the set
+    ``J M^-1 (Z - h) + Jd qd``: what pycapacity calls the acceleration polytope.
+
+    Args:
+      dyn, actuation, redundancy: as :func:`force_polytope_from_dynamics`.
+      mass: the load ``Mp`` [kg], ``>= 0``.
+
+    Returns:
+      A :class:`Polytope` [m/s^2].
+    """
+    check_dynamics(dyn, actuation)
+    check_reading(redundancy)
+    _check_planar(dyn)
+    load = load_parameter("mass", mass, dyn.jacobian.dtype)
+    return _polytope_jit(dyn, actuation, load, "acceleration", redundancy)

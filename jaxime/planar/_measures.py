@@ -1,0 +1,114 @@
+"""The measures of :mod:`jaxime.core` for a :class:`~jaxime.PlanarArm`, over any batch of postures."""
+
+import numpy as np
+
+from ..core import (
+    Actuation,
+    acceleration_polytope_from_dynamics,
+    extended_ime_acceleration_from_dynamics,
+    extended_ime_from_dynamics,
+    force_polytope_from_dynamics,
+)
+from ..core.internal import as_float_array, check_finite
+from ._arm import PlanarArm, dynamics
+
+
+def check_arm(arm, actuation=None):
+    """Raises unless ``arm`` is a :class:`PlanarArm` and ``actuation`` (if given) drives its joints."""
+    if not isinstance(arm, PlanarArm):
+        raise TypeError(f"arm: expected a jaxime.PlanarArm, got {type(arm).__name__}")
+    if actuation is None:
+        return
+    if not isinstance(actuation, Actuation):
+        raise TypeError(f"actuation: expected a jaxime.Actuation, got {type(actuation).__name__}")
+    if actuation.n_joints != arm.n_links:
+        raise ValueError(f"actuation: drives {actuation.n_joints} joints, the arm has {arm.n_links} links")
+
+
+def joint_array(name, x, arm):
+    """``x`` as an ``(..., N)`` array of the arm's dtype, checked finite where concrete."""
+    x = as_float_array(name, x, arm.lengths.dtype)
+    n = arm.n_links
+    if x.ndim < 1 or x.shape[-1] != n:
+        raise ValueError(f"{name}: expected shape (..., {n}) for a {n}-link arm, got {tuple(x.shape)}")
+    check_finite(name, x)
+    return x
+
+
+def arm_dynamics(arm, actuation, q, qd=None):
+    """:func:`~jaxime.dynamics` after checking the arguments of an arm-level measure."""
+    check_arm(arm, actuation)
+    q = joint_array("q", q, arm)
+    if qd is not None:
+        qd = joint_array("qd", qd, arm)
+        try:
+            np.broadcast_shapes(q.shape, qd.shape)
+        except ValueError:
+            raise ValueError(f"qd: shape {tuple(qd.shape)} does not broadcast against q's {tuple(q.shape)}") from None
+    return dynamics(arm, q, qd)
+
+
+def extended_ime(arm, actuation, q, qd=None, inv_mass=0.0, *, weighting="min-norm", redundancy="min-norm"):
+    """The extended IME of a planar arm, in force space, over any batch of postures.
+
+    See :func:`~jaxime.extended_ime_from_dynamics` for the conventions, the load
+    and the two readings of a redundant arm.
+
+    Args:
+      arm: a :class:`~jaxime.PlanarArm` with ``N`` links.
+      actuation: an :class:`~jaxime.Actuation` on ``N`` joints.
+      q: ``(..., N)`` joint angles [rad].
+      qd: ``(..., N)`` joint velocities [rad/s] or ``None`` (rest); broadcasts with ``q``.
+      inv_mass: ``1 / Mp`` [1/kg], ``>= 0``; ``0`` (default) holds the end point
+        still (the manipulating-force ellipsoid). Broadcasts with the batch of ``q``.
+      weighting: ``"min-norm"`` (default, ``P = (A L)^+``) or ``"paper"`` (eq. 12).
+      redundancy: ``"min-norm"`` (default) or ``"dynamic"`` (arms with ``N > 2``).
+
+    Returns:
+      An :class:`~jaxime.ExtendedIME` [N].
+
+    Example:
+      >>> arm = jaxime.PlanarArm.paper_simulation()
+      >>> act = jaxime.Actuation.biarticular()
+      >>> th = jnp.linspace(-jnp.pi, jnp.pi, 64)
+      >>> q = jnp.stack(jnp.meshgrid(th, th, indexing="ij"), -1)   # (64, 64, 2)
+      >>> ime = jaxime.extended_ime(arm, act, q, inv_mass=jnp.array([0.0, 2.0])[:, None, None])
+      >>> ime.w_m.shape
+      (2, 64, 64)
+    """
+    dyn = arm_dynamics(arm, actuation, q, qd)
+    return extended_ime_from_dynamics(dyn, actuation, inv_mass, weighting=weighting, redundancy=redundancy)
+
+
+def extended_ime_acceleration(arm, actuation, q, qd=None, mass=0.0, *, weighting="min-norm", redundancy="min-norm"):
+    """The extended IME of a planar arm in acceleration space [m/s^2]; ``mass = 0`` is the DME.
+
+    Arguments as :func:`extended_ime`, with the load ``mass`` [kg] (``>= 0``) in place of ``inv_mass``.
+    """
+    dyn = arm_dynamics(arm, actuation, q, qd)
+    return extended_ime_acceleration_from_dynamics(dyn, actuation, mass, weighting=weighting, redundancy=redundancy)
+
+
+def force_polytope(arm, actuation, q, qd=None, inv_mass=0.0, *, redundancy="min-norm"):
+    """The exact set of end-point forces of a planar arm over any batch of postures.
+
+    ``{F : Q F + b in A box(lower, upper)}`` (or its dynamic reading); arguments
+    as :func:`extended_ime`. Its inradius about the ellipse's centre is the force
+    the arm guarantees in every direction, which ``w_m`` approximates from below.
+
+    Example:
+      >>> poly = jaxime.force_polytope(arm, act, jnp.array([0.765, 1.567]), inv_mass=2.0)
+      >>> poly.vertices.shape, poly.inradius.shape
+      ((6, 2), ())
+    """
+    dyn = arm_dynamics(arm, actuation, q, qd)
+    return force_polytope_from_dynamics(dyn, actuation, inv_mass, redundancy=redundancy)
+
+
+def acceleration_polytope(arm, actuation, q, qd=None, mass=0.0, *, redundancy="min-norm"):
+    """The exact set of end-point accelerations [m/s^2] of a planar arm carrying ``mass`` [kg].
+
+    Arguments as :func:`extended_ime_acceleration`.
+    """
+    dyn = arm_dynamics(arm, actuation, q, qd)
+    return acceleration_polytope_from_dynamics(dyn, actuation, mass, redundancy=redundancy)
