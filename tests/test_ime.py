@@ -62,7 +62,7 @@ def test_force_space_ime_matches_reference(n, m, kind, weighting, rng):
     for k, inv_mass in enumerate(INV_MASSES):
         want = ref.ime(ref.dynamics(rarm, q[k], qd[k]), a, lo, hi, inv_mass, weighting)
         _compare(got, want, k)
-        helpers.assert_close(np.asarray(got.shape)[k], np.linalg.inv(want.matrix), 1e-9)
+        helpers.assert_close(np.asarray(got.shape_matrix)[k], np.linalg.inv(want.matrix), 1e-9)
 
 
 @pytest.mark.parametrize("weighting", ["min-norm", "paper"])
@@ -309,7 +309,7 @@ def test_batch_shapes_are_the_posture_batch(batch, rng):
     qd = rng.normal(size=batch + (2,))
     got = jaxime.extended_ime(arm, act, jnp.asarray(q), jnp.asarray(qd), 0.5)
     assert got.matrix.shape == batch + (2, 2)
-    assert got.shape.shape == batch + (2, 2)
+    assert got.shape_matrix.shape == batch + (2, 2)
     assert got.center.shape == got.bias.shape == got.sigma.shape == batch + (2,)
     assert got.w_v.shape == got.w_m.shape == got.w_r.shape == got.c_omp.shape == batch
     for idx in np.ndindex(batch):
@@ -368,7 +368,7 @@ def test_float32_inputs_give_float32_outputs(space, rng):
     qd = jnp.asarray(rng.normal(size=(3, 2)), jnp.float32)
     fn = jaxime.extended_ime if space == "force" else jaxime.extended_ime_acceleration
     got = fn(arm, act, q, qd, 0.5)
-    for f in ("matrix", "shape", "center", "bias", "c_omp", "sigma", "w_v", "w_m", "w_r"):
+    for f in ("matrix", "shape_matrix", "center", "bias", "c_omp", "sigma", "w_v", "w_m", "w_r"):
         assert getattr(got, f).dtype == jnp.float32, f
     fn64 = ref.ime if space == "force" else ref.ime_acceleration
     rarm = ref.Arm(**{k: np.asarray(v, np.float32).astype(float) for k, v in params.items()})
@@ -409,7 +409,7 @@ def _singular_case(n, gravity=True):
 
 
 def _no_nan(res):
-    for f in ("matrix", "shape", "center", "bias", "c_omp", "sigma", "w_v", "w_m", "w_r"):
+    for f in ("matrix", "shape_matrix", "center", "bias", "c_omp", "sigma", "w_v", "w_m", "w_r"):
         assert not np.any(np.isnan(np.asarray(getattr(res, f)))), f
 
 

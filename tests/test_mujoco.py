@@ -162,7 +162,7 @@ def test_planar_model_matches_closed_form_ime_and_polytope(planar_case, inv_mass
     dyn, mact = marm.evaluate(q, qd)
     ours = jaxime.extended_ime_from_dynamics(dyn, mact, inv_mass)
     ref = jaxime.extended_ime(arm, act, jnp.asarray(q), jnp.asarray(qd), inv_mass)
-    for field in ("matrix", "shape", "center", "bias", "c_omp", "sigma", "w_v", "w_m", "w_r"):
+    for field in ("matrix", "shape_matrix", "center", "bias", "c_omp", "sigma", "w_v", "w_m", "w_r"):
         for k in range(5):
             assert_close(getattr(ours, field)[k], getattr(ref, field)[k], rtol=1e-9, err_msg=f"{field}[{k}]")
     poly = jaxime.force_polytope_from_dynamics(dyn, mact, inv_mass)

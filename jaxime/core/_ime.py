@@ -30,7 +30,7 @@ from . import _actuation as act_lib
 from . import _linalg as la
 from ._dynamics import check_dynamics, check_reading, held_end_point, load_parameter
 from ._ellipse import torque_ellipse
-from ._maps import dynamic_map, min_norm_map, square_map
+from ._maps import dynamic_map, min_norm_map, square_map, with_load_derivative
 from ._pytree import pytree_dataclass
 
 
@@ -111,23 +111,29 @@ def _result(matrix, shape, center, bias, ell, indices, holding=None, empty=None)
     return ExtendedIME(matrix, shape, center, bias, c, sigma, w_v, w_m, w_r, holding, empty)
 
 
+def _square_finite(sm, ell):
+    """The finite-load formulas: shape ``T E^-1 T^T``, finite at every posture for ``beta > 0``."""
+    sig = la.quad(sm.T, ell.shape_matrix)
+    det_sig = (sm.det_j / la.det(sm.K)) ** 2 * la.det(ell.shape_matrix)
+    matrix = la.safe_div(la.adj(sig), det_sig[..., None, None])
+    return _result(matrix, sig, sm.finite_center, sm.finite_bias, ell, _indices_from_shape(sig, det_sig))
+
+
 def _square(dyn, ell, alpha, beta, gamma):
     J = dyn.jacobian
     sm = square_map(dyn, ell.center, alpha, beta, gamma)
     held, det_j = sm.held, sm.det_j
-    # Finite loads: Sigma = T Kbar T^T, finite at every posture.
-    sig = la.quad(sm.T, ell.shape_matrix)
-    det_sig = (det_j / la.det(sm.K)) ** 2 * la.det(ell.shape_matrix)
-    loads = _indices_from_shape(sig, det_sig)
+    loads = _square_finite(sm, ell)
     # Held end point: J E J^T, finite at every posture.
     a2 = alpha[..., None, None]
     g0 = a2 * a2 * la.quad(J, ell.weight)
     det_g0 = alpha**4 * det_j**2 * la.det(ell.weight)
-    sensor = _indices_from_matrix(g0, det_g0)
-    indices = _pick(held, sensor, loads)
-    matrix = jnp.where(held[..., None, None], g0, la.safe_div(la.adj(sig), det_sig[..., None, None]))
-    shape = jnp.where(held[..., None, None], la.safe_div(la.adj(g0), det_g0[..., None, None]), sig)
-    return _result(matrix, shape, sm.center, sm.bias, ell, indices)
+    shape = la.safe_div(la.adj(g0), det_g0[..., None, None])
+    sensor = _result(g0, shape, sm.center, sm.bias, ell, _indices_from_matrix(g0, det_g0))
+    sg = jax.lax.stop_gradient
+    finite = lambda b: _square_finite(square_map(sg(dyn), sg(ell.center), sg(alpha), b, sg(gamma)), sg(ell))
+    sensor = with_load_derivative(sensor, finite, beta, held & ~sm.singular)
+    return _pick(held, sensor, loads)
 
 
 def _min_norm(dyn, ell, alpha, beta, gamma):

@@ -27,6 +27,7 @@ readings:
 For a square arm the two coincide (``Q = B^-1 S``).
 """
 
+import jax
 import jax.numpy as jnp
 
 from . import _linalg as la
@@ -58,25 +59,53 @@ def jacobian_singular(J):
     return det_w <= singular_tolerance(J) ** 2, det_w
 
 
+def with_load_derivative(held, finite, beta, active):
+    """``held`` (values at ``beta = 0``) given the derivative in ``beta`` of ``finite(beta)`` where ``active``.
+
+    The held end point has formulas of its own, exact at singular postures, in
+    which ``beta`` does not appear; the finite-load formulas are continuous at
+    ``beta = 0`` away from singular postures, so their one-sided derivative is
+    the derivative there. ``finite`` must close over stop-gradient copies of
+    everything but ``beta``: the value is unchanged (the added step is exactly 0)
+    and only ``d / d beta`` is added. Integer and boolean leaves pass through.
+    """
+    inexact = lambda x: jnp.issubdtype(x.dtype, jnp.inexact)
+    step = jax.tree_util.tree_map(lambda a, b: a - b if inexact(a) else a, finite(beta), finite(jax.lax.stop_gradient(beta)))
+
+    def add(v, d):
+        if not inexact(v):
+            return v
+        return v + jnp.where(active.reshape(active.shape + (1,) * (d.ndim - active.ndim)), d, 0)
+
+    return jax.tree_util.tree_map(add, held, step)
+
+
 @pytree_dataclass
 class SquareMap:
     """``tau = Q (x - bias)`` for a square Jacobian, kept finite at singular postures.
 
     Attributes:
       det_j: ``det J``, set to 0 within the singular cut-off.
+      singular: ``det_j == 0``.
       held: ``beta == 0`` (the held end point in force space), where ``Q^-1 = J^-T / alpha``.
-      K: ``alpha J^T J + beta M``, positive definite for ``beta > 0``.
-      T: ``Q^-1 = J K^-1`` (``beta > 0`` only).
-      bias: ``x`` at ``tau = 0``.
-      center: ``x`` at ``tau = ell_center``.
+      K: ``alpha J^T J + beta M``: positive definite for ``beta > 0``, and at
+        ``beta = 0`` away from singular postures (``beta = 1`` is used at singular
+        held postures, where the finite-load formulas do not apply).
+      T: ``Q^-1 = J K^-1`` by the finite-load formula.
+      bias, center: ``x`` at ``tau = 0`` and at ``tau = ell_center``, the held
+        end point's formulas where ``held``.
+      finite_bias, finite_center: the same by the finite-load formulas.
     """
 
     det_j: jnp.ndarray
+    singular: jnp.ndarray
     held: jnp.ndarray
     K: jnp.ndarray
     T: jnp.ndarray
     bias: jnp.ndarray
     center: jnp.ndarray
+    finite_bias: jnp.ndarray
+    finite_center: jnp.ndarray
 
 
 def square_map(dyn, ell_center, alpha, beta, gamma):
@@ -86,23 +115,23 @@ def square_map(dyn, ell_center, alpha, beta, gamma):
     singular, det_j = jacobian_singular(J)
     det_j = jnp.where(singular, 0, det_j)
     held = beta == 0
-    b2 = jnp.where(held, 1, beta)[..., None, None]
+    b2 = jnp.where(held & singular, 1, beta)[..., None, None]
     K = a2 * la.mm(JT, J) + b2 * M
     T = la.mm(J, la.adj(K)) / la.det(K)[..., None, None]
     # bias = Lambda (Jd qd - gravity) + gamma gravity - T h, Lambda = (alpha J M^-1 J^T + beta I)^-1.
     eye = jnp.eye(J.shape[-2], dtype=J.dtype)
     lam_inv = a2 * la.quad(J, la.inv(M)) + b2 * eye
     acc = dyn.jdot_qd - dyn.gravity
-    bias = la.mv(la.inv(lam_inv), acc) + gamma[..., None] * dyn.gravity - la.mv(T, dyn.bias)
-    center = bias + la.mv(T, ell_center)
+    finite_bias = la.mv(la.inv(lam_inv), acc) + gamma[..., None] * dyn.gravity - la.mv(T, dyn.bias)
+    finite_center = finite_bias + la.mv(T, ell_center)
     # Held end point: J^-T (M J^-1 (Jd qd - g) + tau_c - h), as adjugates over det J^2.
     adj_jt = la.mT(la.adj(J))
     num_b = la.mv(adj_jt, la.mv(M, la.mv(la.adj(J), acc)) - det_j[..., None] * dyn.bias)
     num_c = num_b + det_j[..., None] * la.mv(adj_jt, ell_center)
     den = (det_j**2)[..., None]
-    bias = jnp.where(held[..., None], la.safe_div(num_b, den), bias)
-    center = jnp.where(held[..., None], la.safe_div(num_c, den), center)
-    return SquareMap(det_j, held, K, T, bias, center)
+    bias = jnp.where(held[..., None], la.safe_div(num_b, den), finite_bias)
+    center = jnp.where(held[..., None], la.safe_div(num_c, den), finite_center)
+    return SquareMap(det_j, singular, held, K, T, bias, center, finite_bias, finite_center)
 
 
 @pytree_dataclass

@@ -22,7 +22,7 @@ from . import _actuation as act_lib
 from . import _linalg as la
 from ._dynamics import check_dynamics, check_reading, held_end_point, load_parameter
 from ._ellipse import torque_ellipse
-from ._maps import dynamic_map, min_norm_map, square_map
+from ._maps import dynamic_map, min_norm_map, square_map, with_load_derivative
 from ._polygon import halfplane_polygon, unit, zonogon_preimage
 from ._pytree import pytree_dataclass
 
@@ -77,11 +77,9 @@ def _result(verts, count, normals, offsets, center, bias, inradius, empty, unbou
     return Polytope(verts, mask, count, normals, offsets, center, bias, inradius, zero_margin, empty, unbounded)
 
 
-def _square(dyn, actuation, alpha, beta, gamma):
-    J = dyn.jacobian
+def _square_polygon(sm, J, actuation, alpha, finite_only):
     tau_c = act_lib.torque_center(actuation)
-    sm = square_map(dyn, tau_c, alpha, beta, gamma)
-    held, det_j = sm.held, sm.det_j
+    held, det_j = sm.held & ~finite_only, sm.det_j
     adj_jt = la.mT(la.adj(J))
     h2 = held[..., None, None]
     # Q^-1: J K^-1 for finite loads, J^-T / alpha = adj(J)^T / (alpha det J) at the held end point.
@@ -90,11 +88,25 @@ def _square(dyn, actuation, alpha, beta, gamma):
     # Q^T: adj(J)^T K / det J for finite loads, alpha J at the held end point.
     qt_num = jnp.where(h2, alpha[..., None, None] * J, la.mm(adj_jt, sm.K))
     qt_den = jnp.where(held, 1, det_j)
+    bias = jnp.where(held[..., None], sm.bias, sm.finite_bias)
+    center = jnp.where(held[..., None], sm.center, sm.finite_center)
     gens = act_lib.generators(actuation)
-    verts, normals, offsets, inradius, _ = zonogon_preimage(gens, tau_c, inv_num, inv_den, qt_num, qt_den, sm.bias)
+    verts, normals, offsets, inradius, _ = zonogon_preimage(gens, tau_c, inv_num, inv_den, qt_num, qt_den, bias)
     count = jnp.full(inradius.shape, verts.shape[-2], jnp.int32)
     false = jnp.zeros(inradius.shape, bool)
-    return _result(verts, count, normals, offsets, sm.center, sm.bias, inradius, false, held & (det_j == 0))
+    return _result(verts, count, normals, offsets, center, bias, inradius, false, held & (det_j == 0))
+
+
+def _square(dyn, actuation, alpha, beta, gamma):
+    sm = square_map(dyn, act_lib.torque_center(actuation), alpha, beta, gamma)
+    poly = _square_polygon(sm, dyn.jacobian, actuation, alpha, False)
+    sg = jax.lax.stop_gradient
+
+    def finite(b):
+        smf = square_map(sg(dyn), act_lib.torque_center(sg(actuation)), sg(alpha), b, sg(gamma))
+        return _square_polygon(smf, sg(dyn.jacobian), sg(actuation), sg(alpha), True)
+
+    return with_load_derivative(poly, finite, beta, sm.held & ~sm.singular)
 
 
 def _dynamic(dyn, actuation, alpha, beta, gamma):

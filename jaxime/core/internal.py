@@ -9,13 +9,13 @@ Not part of the front door: names here may change between minor versions.
   ``check_finite``, ``check_positive``, ``check_nonnegative``, ``is_concrete``.
 - the core's shared rules: :func:`load_parameter`, :func:`held_end_point`,
   :func:`check_dynamics`, :func:`check_reading`, :func:`singular_tolerance`,
-  :func:`jacobian_singular`, and the 2-D polygon helpers.
+  :func:`jacobian_singular`, :func:`with_load_derivative`, and the 2-D polygon helpers.
 """
 
 from . import _linalg as linalg
 from ._actuation import WEIGHTINGS, check_weighting, half_range, support_offsets
 from ._dynamics import READINGS, check_dynamics, check_reading, held_end_point, load_parameter
-from ._maps import jacobian_singular, singular_cutoff, singular_tolerance
+from ._maps import jacobian_singular, singular_cutoff, singular_tolerance, with_load_derivative
 from ._polygon import halfplane_polygon, unit, zonogon_preimage
 from ._pytree import pytree_dataclass, static_field
 from ._validate import as_float_array, check_finite, check_nonnegative, check_positive, check_shape, is_concrete
@@ -44,5 +44,6 @@ __all__ = [
     "static_field",
     "support_offsets",
     "unit",
+    "with_load_derivative",
     "zonogon_preimage",
 ]

@@ -37,7 +37,7 @@ import jax
 import jax.numpy as jnp
 
 from ..core import facet_normals, torque_ellipse
-from ..core.internal import check_weighting, load_parameter, pytree_dataclass, singular_cutoff, support_offsets
+from ..core.internal import check_weighting, with_load_derivative, load_parameter, pytree_dataclass, singular_cutoff, support_offsets
 from ._measures import check_arm, joint_array
 
 
@@ -124,14 +124,15 @@ def _constants(arm, actuation, weighting):
     )
 
 
-def _indices(k, q2, beta):
+def _indices(k, q2, beta, held):
+    """``((w11, w12, w21, w22, s), (w_v, w_m, w_r, sigma1, sigma2))``; ``held`` picks the ``beta = 0`` formulas."""
     c2, s2 = jnp.cos(q2), jnp.sin(q2)
     l1, l2 = k.l1, k.l2
     det_j = k.l1l2 * s2
     # The generic path's cut-off, with |J|_F^2 = l1^2 + l2^2 + 2 l1 l2 c2.
     frob2 = k.a_g + k.d_g + 2 * k.h_g * c2
     det_j = jnp.where(jnp.abs(det_j) <= singular_cutoff(frob2, 2, 2, det_j.dtype), 0, det_j)
-    mfe = beta == 0
+    mfe = held
     a = k.a_g + beta * k.a_m
     d = k.d_g + beta * k.d_m
     h = k.h_g + beta * k.h_m
@@ -179,8 +180,17 @@ def _inradius(k, w, s):
 def _planar2_jit(arm, actuation, q, beta, weighting):
     k = _constants(arm, actuation, weighting)
     q2 = q[..., 1]
-    (w11, w12, w21, w22, s), (w_v, w_m, w_r, sigma1, sigma2) = _indices(k, q2, beta)
-    inradius = _inradius(k, (w11, w12, w21, w22), s)
+
+    def values(k, q2, beta, held):
+        w, (w_v, w_m, w_r, sigma1, sigma2) = _indices(k, q2, beta, held)
+        return (w_v, w_m, w_r, sigma1, sigma2, _inradius(k, w[:4], w[4])), w[4]
+
+    (w_v, w_m, w_r, sigma1, sigma2, inradius), s = values(k, q2, beta, beta == 0)
+    # At the held end point, d / d inv_mass is the finite-load formulas' one-sided derivative.
+    sg = jax.lax.stop_gradient
+    finite = lambda b: values(sg(k), sg(q2), b, jnp.zeros_like(b, bool))[0]
+    active = (beta == 0) & (s > 0)
+    w_v, w_m, w_r, sigma1, sigma2, inradius = with_load_derivative((w_v, w_m, w_r, sigma1, sigma2, inradius), finite, beta, active)
     batch = w_m.shape
     c_omp = jnp.broadcast_to(k.c_omp, batch)
     return Planar2Indices(w_v, w_m, w_r, jnp.stack([sigma1, sigma2], -1), c_omp, inradius)
