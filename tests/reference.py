@@ -20,6 +20,12 @@ acceleration ``qdd = J^+ (xdd - Jd qd)``. Eliminating ``qdd`` and ``xdd``:
 so ``tau = Q (F_e - F_bias)`` with ``F_bias = Q^+ b``. In acceleration space
 ``tau = R xdd - b_a`` with ``R = mass J^T + M J^+`` and
 ``b_a = M J^+ Jd qd + mass J^T gravity - C - G``.
+
+That form is exact for square arms only. For redundant arms (MATH.md, "Corrected:
+redundant arms") the section "redundant arms" at the end keeps the whole bias torque, in
+MATH.md's sign, ``tau = Q F_e + b``: the polytope ``{F : Q F + b in Z}`` by exact vertex
+enumeration (and half-planes, and linear programming), the ellipse as the slice of the
+torque ellipse, and the dynamic reading by solving the arm + load equations per command.
 """
 
 import dataclasses
@@ -200,14 +206,14 @@ def zonotope_hrep(A, lo, hi):
     """``(normals, offsets)`` of the zonotope ``A box(lo, hi)``: unit outward normals, ``n . tau <= b``.
 
     From the convex hull of all corners (monotone chain for N = 2, brute-force
-    facet search for N = 3).
+    facet search for N = 3, qhull for N >= 4).
     """
     pts = corners(A, lo, hi)
     if A.shape[0] == 2:
         return helpers.hull_hrep_2d(helpers.convex_hull_2d(pts))
     if A.shape[0] == 3:
         return helpers.hull_hrep_3d(pts)
-    raise NotImplementedError("reference zonotope facets for N = 2 or 3 only")
+    return zonotope_hrep_qhull(A, lo, hi)
 
 
 def c_omp_hull(A, lo, hi, weighting="min-norm"):
@@ -400,29 +406,419 @@ def force_polytope(dyn, A, lo, hi, inv_mass):
 
 
 def force_polytope_slice(dyn, A, lo, hi, inv_mass):
-    """``{F : Q (F - F_bias) in Z}`` for any N, as MATH.md writes it (``F_bias = Q^+ b``).
+    """``{F : Q F + b in Z}`` for any N, with the whole bias torque ``b`` (MATH.md, corrected).
 
     Brute force: Z's facets from the hull of its corners, each pulled back to a
-    half-plane in F, the polygon as the hull of every pairwise intersection that
-    satisfies all of them. For a square Q this is ``F_bias + Q^-1 Z``.
+    half-plane in F (``n . (Q F + b) <= o``), the polygon as the hull of every pairwise
+    intersection that satisfies all of them. For a square Q this is
+    ``F_bias + Q^-1 Z``. (Before the redundant-arm correction this used
+    ``Q (F - Q^+ b')``, which drops the part of ``b`` outside the range of ``Q``.)
+
+    Returns ``(vertices ccw, normals, offsets, inradius)``; the inradius is the
+    distance from the min-norm ellipse's centre ``F0`` (:func:`slice_ellipse`, the
+    library's ``Polytope.center``) to the nearest edge, 0 if outside or empty.
+    For a square Q, ``F0 = Q^-1 (tc - b)``, which is ``F_bias`` for symmetric bounds.
     """
     Q = q_matrix(dyn, inv_mass)
-    b = Q @ f_bias(dyn, inv_mass)
+    b = bias_torque(dyn, inv_mass)
     zn, zo = zonotope_hrep(A, lo, hi)
     u = zn @ Q  # rows (Q^T n)^T
     size = np.linalg.norm(u, axis=1)
     keep = size > 1e-12 * np.max(size)
-    u, off = u[keep] / size[keep, None], (zo[keep] + zn[keep] @ b) / size[keep]
+    u, off = u[keep] / size[keep, None], (zo[keep] - zn[keep] @ b) / size[keep]
     pts = []
     for i, j in itertools.combinations(range(len(u)), 2):
         m = np.array([u[i], u[j]])
         if abs(np.linalg.det(m)) > 1e-10:
             pts.append(np.linalg.solve(m, [off[i], off[j]]))
-    pts = np.array(pts)
-    scale = np.max(np.abs(pts))
+    pts = np.array(pts).reshape(-1, 2)
+    scale = np.max(np.abs(pts)) if len(pts) else 1.0
     pts = pts[np.all(pts @ u.T <= off + 1e-9 * scale, axis=1)]
+    if len(pts) == 0:
+        return np.zeros((0, 2)), np.zeros((0, 2)), np.zeros(0), 0.0
     hull = helpers.convex_hull_2d(pts, tol=1e-10)
     normals, offsets = helpers.hull_hrep_2d(hull)
-    fb = f_bias(dyn, inv_mass)
-    inradius = max(0.0, float(np.min(offsets - normals @ fb)))
+    f0 = slice_ellipse(Q, b, A, lo, hi).center
+    inradius = max(0.0, float(np.min(offsets - normals @ f0)))
     return hull, normals, offsets, inradius
+
+
+# ================================================================ redundant arms
+#
+# MATH.md, "Corrected: redundant arms" and "Two readings of a redundant arm". The
+# sign convention here is MATH.md's (``tau = Q F_e + b``), the opposite of the
+# ``b`` of the older functions above (``tau = Q F_e - b``). Everything below is
+# built from a definition, by an algorithm the library does not use:
+#
+# - the bias torque ``b`` from the Newton-Euler torques of the minimum-norm motion,
+#   checked against the closed form (``min_norm_torque``);
+# - the min-norm polytope ``{F : Q F + b in Z}`` by vertex enumeration of the lifted
+#   polytope ``{(F, u) : A u = Q F + b, lo <= u <= hi}`` (and, for ``A = I``, from the
+#   2N half-planes ``lo <= Q F + b <= hi``; and by linear programming);
+# - the min-norm ellipse as a least-squares slice of the torque ellipse;
+# - the dynamic reading by solving the coupled arm + load equations for each command.
+
+
+def bias_torque(dyn, inv_mass):
+    """``b`` of ``tau = Q F_e + b``: ``M J^+ (gravity - Jd qd) + C + G``, or ``C + G - M J^+ Jd qd`` held.
+
+    ``inv_mass = 0`` is the held end point (``xdd = 0``); any ``inv_mass > 0`` a
+    load of mass ``1 / inv_mass`` whose weight is part of ``F_e``.
+    """
+    Jp = np.linalg.pinv(dyn.J)
+    xdd0 = dyn.gravity if inv_mass > 0 else np.zeros_like(dyn.gravity)
+    return dyn.h + dyn.M @ Jp @ (xdd0 - dyn.jdqd)
+
+
+def bias_torque_acceleration(dyn, mass):
+    """``b`` of ``tau = R xdd + b``: ``C + G - M J^+ Jd qd - mass J^T gravity``."""
+    return dyn.h - dyn.M @ np.linalg.pinv(dyn.J) @ dyn.jdqd - mass * dyn.J.T @ dyn.gravity
+
+
+def min_norm_torque(arm, q, qd, force, inv_mass):
+    """The joint torque that applies ``force`` to the load with the minimum-norm joint acceleration.
+
+    Straight from the equations of motion, by Newton-Euler: the load's
+    acceleration ``xdd = inv_mass F + gravity`` (held: ``xdd = 0``),
+    ``qdd = J^+ (xdd - Jd qd)``, ``tau = rnea(q, qd, qdd) + J^T F``. It must equal
+    ``Q F + b`` (a check of ``q_matrix`` and ``bias_torque``).
+    """
+    qd = np.zeros(arm.n) if qd is None else np.asarray(qd, float)
+    J = jacobian(arm, q)
+    xdd = inv_mass * np.asarray(force) + arm.gravity if inv_mass > 0 else np.zeros(2)
+    qdd = np.linalg.pinv(J) @ (xdd - jdot_qd(arm, q, qd))
+    return rnea(arm, q, qd, qdd, arm.gravity) + J.T @ force
+
+
+def min_norm_torque_acceleration(arm, q, qd, xdd, mass):
+    """The torque for end-point acceleration ``xdd`` carrying a load ``mass``, min-norm ``qdd``."""
+    qd = np.zeros(arm.n) if qd is None else np.asarray(qd, float)
+    J = jacobian(arm, q)
+    qdd = np.linalg.pinv(J) @ (np.asarray(xdd) - jdot_qd(arm, q, qd))
+    return rnea(arm, q, qd, qdd, arm.gravity) + mass * J.T @ (np.asarray(xdd) - arm.gravity)
+
+
+# ------------------------------------------------------------ the dynamic reading
+
+
+def dynamic_response(dyn, tau, inv_mass):
+    """``(qdd, F_e)`` of the arm and its load under commands ``tau`` (``(K, N)`` or ``(N,)``).
+
+    One linear solve of the coupled equations ``M qdd + C + G = tau - J^T F_e``,
+    ``xdd = J qdd + Jd qd`` and ``inv_mass F_e = xdd - gravity`` (held end point:
+    ``xdd = 0``)::
+
+        [[M, J^T], [J, -inv_mass I]] [qdd; F_e] = [tau - C - G; gravity [finite] - Jd qd]
+
+    Not the library's ``Phi`` formula: no ``Lambda``, no push-through identity.
+    """
+    tau = np.atleast_2d(np.asarray(tau, float))
+    n, m = dyn.M.shape[0], dyn.J.shape[0]
+    kkt = np.block([[dyn.M, dyn.J.T], [dyn.J, -inv_mass * np.eye(m)]])
+    g = dyn.gravity if inv_mass > 0 else np.zeros(m)
+    rhs = np.concatenate([tau - dyn.h, np.broadcast_to(g - dyn.jdqd, (len(tau), m))], 1)
+    sol = np.linalg.solve(kkt, rhs.T).T
+    return sol[:, :n], sol[:, n:]
+
+
+def dynamic_response_acceleration(dyn, tau, mass):
+    """``xdd`` of the end point carrying a load ``mass`` under commands ``tau``, ``(K, m)``.
+
+    ``M qdd + C + G = tau - mass J^T (xdd - gravity)`` and ``xdd - J qdd = Jd qd``,
+    solved together; at ``mass = 0`` Yoshikawa's ``J M^-1 (tau - C - G) + Jd qd``.
+    """
+    tau = np.atleast_2d(np.asarray(tau, float))
+    n, m = dyn.M.shape[0], dyn.J.shape[0]
+    kkt = np.block([[dyn.M, mass * dyn.J.T], [-dyn.J, np.eye(m)]])
+    rhs = np.concatenate([tau - dyn.h + mass * dyn.J.T @ dyn.gravity, np.broadcast_to(dyn.jdqd, (len(tau), m))], 1)
+    return np.linalg.solve(kkt, rhs.T).T[:, n:]
+
+
+def _affine(response, n):
+    """``(T, t0)`` with ``response(tau) = T tau + t0``, from the zero and the unit commands."""
+    out = response(np.vstack([np.zeros(n), np.eye(n)]))
+    return (out[1:] - out[0]).T, out[0]
+
+
+def dynamic_affine(dyn, inv_mass):
+    """``(T, t0)``: the dynamic reading's load force ``F_e = T tau + t0`` (``Phi`` and ``phi0 - Phi h``)."""
+    return _affine(lambda t: dynamic_response(dyn, t, inv_mass)[1], dyn.M.shape[0])
+
+
+def dynamic_affine_acceleration(dyn, mass):
+    """``(T, t0)``: the dynamic reading's end-point acceleration ``xdd = T tau + t0``."""
+    return _affine(lambda t: dynamic_response_acceleration(dyn, t, mass), dyn.M.shape[0])
+
+
+# ------------------------------------------------------------------ polygons
+
+
+@dataclasses.dataclass
+class Polygon:
+    """A convex polygon: ccw ``vertices`` ``(K, 2)`` and unit outward edges ``normals . x <= offsets``.
+
+    ``empty``: the set has no point (then ``vertices`` is ``(0, 2)``).
+    """
+
+    vertices: np.ndarray
+    normals: np.ndarray
+    offsets: np.ndarray
+    empty: bool
+
+    @property
+    def area(self):
+        return 0.0 if len(self.vertices) < 3 else float(helpers.signed_area(self.vertices))
+
+    @property
+    def scale(self):
+        return float(np.max(np.abs(self.vertices))) if len(self.vertices) else 1.0
+
+    def support(self, d):
+        """``max_v d . v`` for directions ``d`` ``(D, 2)``; ``-inf`` if empty."""
+        d = np.atleast_2d(d)
+        if self.empty:
+            return np.full(len(d), -np.inf)
+        return np.max(d @ self.vertices.T, 1)
+
+    def margin(self, x):
+        """Signed distance from ``x`` to the boundary, positive inside (``-inf`` if empty)."""
+        if self.empty or len(self.vertices) < 3:
+            return -np.inf
+        return float(np.min(self.offsets - self.normals @ np.asarray(x)))
+
+
+def polygon_from_points(points, tol=1e-10):
+    """The convex hull of ``points`` as a :class:`Polygon` (empty for no points)."""
+    pts = np.asarray(points, float).reshape(-1, 2)
+    if len(pts) == 0:
+        return Polygon(np.zeros((0, 2)), np.zeros((0, 2)), np.zeros(0), True)
+    hull = helpers.convex_hull_2d(pts, tol=tol)
+    if len(hull) < 3:
+        return Polygon(hull, np.zeros((0, 2)), np.zeros(0), False)
+    normals, offsets = helpers.hull_hrep_2d(hull)
+    return Polygon(hull, normals, offsets, False)
+
+
+def slice_polygon(Qm, b, A, lo, hi):
+    """``{x : Qm x + b in A box(lo, hi)}`` (``Qm`` ``(N, 2)``, ``A`` ``(N, M)``) by exact vertex enumeration.
+
+    The set is the projection onto ``x`` of the lifted polytope
+    ``{(x, u) : A u - Qm x = b, lo <= u <= hi}`` of dimension ``2 + M - N``. Each of its
+    vertices has ``k = M - N + 2`` coordinates of ``u`` at a bound; fixing every
+    choice of ``k`` bounds leaves a square ``N x N`` system for ``x`` and the other
+    ``u``. The hull of the feasible solutions is the polygon (every vertex of a
+    projection is the image of a vertex).
+    """
+    Qm, b, A = np.asarray(Qm, float), np.asarray(b, float), np.asarray(A, float)
+    lo, hi = np.asarray(lo, float), np.asarray(hi, float)
+    n, m_act = A.shape
+    k = m_act - n + 2
+    tol = 1e-10 * max(1.0, float(np.max(hi - lo)))
+    pts = []
+    for fixed in itertools.combinations(range(m_act), k):
+        free = [i for i in range(m_act) if i not in fixed]
+        lhs = np.concatenate([-Qm, A[:, free]], 1)
+        if np.linalg.cond(lhs) > 1e12:
+            continue
+        lhs_inv = np.linalg.inv(lhs)
+        for side in itertools.product([0, 1], repeat=k):
+            u_fixed = np.where(np.array(side) > 0, hi[list(fixed)], lo[list(fixed)])
+            sol = lhs_inv @ (b - A[:, list(fixed)] @ u_fixed)
+            u_free = sol[2:]
+            if np.all(u_free >= lo[free] - tol) and np.all(u_free <= hi[free] + tol):
+                pts.append(sol[:2])
+    return polygon_from_points(pts)
+
+
+def box_slice_polygon(Qm, b, lo, hi):
+    """``{x : lo <= Qm x + b <= hi}`` (``A = I``) from its 2N half-planes, by brute force.
+
+    Every pair of half-plane boundaries meets in a candidate point; the polygon is
+    the hull of the candidates that satisfy all 2N inequalities.
+    """
+    Qm, b = np.asarray(Qm, float), np.asarray(b, float)
+    normals = np.concatenate([Qm, -Qm])
+    offsets = np.concatenate([np.asarray(hi) - b, b - np.asarray(lo)])
+    tol = 1e-10 * max(1.0, float(np.max(np.abs(offsets))))
+    pts = []
+    for i, j in itertools.combinations(range(len(normals)), 2):
+        mat = normals[[i, j]]
+        if abs(np.linalg.det(mat)) <= 1e-12 * np.linalg.norm(mat[0]) * np.linalg.norm(mat[1]):
+            continue
+        x = np.linalg.solve(mat, offsets[[i, j]])
+        if np.all(normals @ x <= offsets + tol * (1 + np.linalg.norm(normals, axis=1) * np.linalg.norm(x))):
+            pts.append(x)
+    return polygon_from_points(pts)
+
+
+_LP_OPTIONS = {"primal_feasibility_tolerance": 1e-10, "dual_feasibility_tolerance": 1e-10}
+
+
+def _lp(cost, Qm, b, A, lo, hi):
+    from scipy.optimize import linprog
+
+    m = Qm.shape[1]
+    a_eq = np.concatenate([-Qm, A], 1)  # A u - Qm x = b
+    bounds = [(None, None)] * m + list(zip(lo, hi))
+    return linprog(np.concatenate([cost, np.zeros(A.shape[1])]), A_eq=a_eq, b_eq=b, bounds=bounds, method="highs", options=_LP_OPTIONS)
+
+
+def lp_feasible(Qm, b, A, lo, hi):
+    """Whether some command ``u`` in the box gives ``A u = Qm x + b`` for some ``x`` (an LP)."""
+    Qm = np.asarray(Qm, float)
+    res = _lp(np.zeros(Qm.shape[1]), Qm, np.asarray(b, float), np.asarray(A, float), lo, hi)
+    return res.status == 0
+
+
+def lp_support(Qm, b, A, lo, hi, directions):
+    """``h(d) = max d . x  s.t.  A u = Qm x + b, lo <= u <= hi`` by linear programming (variables ``(x, u)``).
+
+    Returns ``(D,)`` supports (``-inf`` where the set is empty) and the maximisers ``(D, 2)``.
+    """
+    Qm, b, A = np.asarray(Qm, float), np.asarray(b, float), np.asarray(A, float)
+    h, arg = [], []
+    for d in np.atleast_2d(directions):
+        res = _lp(-np.asarray(d, float), Qm, b, A, lo, hi)
+        if res.status == 2:  # infeasible
+            h.append(-np.inf)
+            arg.append(np.full(Qm.shape[1], np.nan))
+            continue
+        assert res.status == 0, res.message
+        h.append(-res.fun)
+        arg.append(res.x[: Qm.shape[1]])
+    return np.array(h), np.array(arg)
+
+
+def unit_directions(n):
+    t = np.linspace(0, 2 * np.pi, n, endpoint=False) + 0.1234
+    return np.stack([np.cos(t), np.sin(t)], 1)
+
+
+# ------------------------------------------------------------------ ellipses
+
+
+def zonotope_hrep_qhull(A, lo, hi):
+    """Facets of ``A box(lo, hi)`` in any dimension, from qhull's hull of all ``2^M`` corners."""
+    from scipy.spatial import ConvexHull
+
+    hull = ConvexHull(corners(A, lo, hi))
+    return hull.equations[:, :-1], -hull.equations[:, -1]
+
+
+def torque_ellipse_weight(A, lo, hi, weighting="min-norm", c=None):
+    """``(E, tc, c)``: the torque ellipse ``(tau - tc)^T E (tau - tc) <= 1``, ``E = c^2 P^T P``."""
+    c = c_omp(A, lo, hi, weighting) if c is None else c
+    P = p_matrix(np.asarray(A, float), lo, hi, weighting)
+    return c**2 * P.T @ P, torque_center(np.asarray(A, float), lo, hi), c
+
+
+@dataclasses.dataclass
+class Ellipse:
+    """``{x : (x - center)^T matrix (x - center) <= 1}``; ``shape_matrix = matrix^-1``.
+
+    ``holding``: ``r^2`` (0 in the dynamic reading); ``empty``: ``r^2 >= 1`` (then
+    ``matrix`` and ``shape_matrix`` are NaN and the indices 0). The indices are those
+    of ``matrix``: ``sigma = sqrt(eig(matrix))`` descending, ``w_v = prod 1/sigma``,
+    ``w_m = 1/sigma_1``, ``w_r = sigma_m/sigma_1``.
+    """
+
+    matrix: np.ndarray
+    shape_matrix: np.ndarray
+    center: np.ndarray
+    holding: float
+    empty: bool
+    c_omp: float
+    sigma: np.ndarray
+    w_v: float
+    w_m: float
+    w_r: float
+
+    def support(self, d):
+        d = np.atleast_2d(d)
+        return d @ self.center + np.sqrt(np.einsum("di,ij,dj->d", d, self.shape_matrix, d))
+
+    def boundary(self, n_points):
+        w, v = np.linalg.eigh(self.shape_matrix)
+        t = np.linspace(0, 2 * np.pi, n_points, endpoint=False)
+        u = np.stack([np.cos(t), np.sin(t)], 1)
+        return self.center + u @ (v @ np.diag(np.sqrt(w)) @ v.T).T
+
+
+def _ellipse(shape_matrix, center, holding, empty, c):
+    m = len(center)
+    if empty:
+        nan = np.full((m, m), np.nan)
+        return Ellipse(nan, nan, center, holding, True, c, np.full(m, np.nan), 0.0, 0.0, 0.0)
+    semi = np.sqrt(np.linalg.eigvalsh(shape_matrix))  # ascending semi-axes
+    sigma = 1 / semi
+    return Ellipse(np.linalg.inv(shape_matrix), shape_matrix, center, holding, False, c, sigma,
+                   float(np.prod(semi)), float(semi[0]), float(semi[0] / semi[-1]))
+
+
+def slice_ellipse(Qm, b, A, lo, hi, weighting="min-norm", c=None):
+    """The exact slice of the torque ellipse by ``tau = Qm x + b``.
+
+    By least squares, not the closed form: with ``E = W^T W``, the centre
+    ``x0 = argmin |W (Qm x + b - tc)|`` and ``r^2 = |W (Qm x0 + b - tc)|^2``; then
+    ``(x - x0)^T Qm^T E Qm (x - x0) <= 1 - r^2`` (Pythagoras in the E metric, since
+    ``W (Qm x0 + b - tc)`` is orthogonal to the range of ``W Qm``).
+    """
+    E, tc, c = torque_ellipse_weight(A, lo, hi, weighting, c)
+    W = np.linalg.cholesky(E).T
+    d = np.asarray(b, float) - tc
+    x0 = np.linalg.lstsq(W @ Qm, -W @ d, rcond=None)[0]
+    r2 = float(np.sum((W @ (Qm @ x0 + d)) ** 2))
+    K = Qm.T @ E @ Qm
+    empty = r2 >= 1
+    return _ellipse(None if empty else np.linalg.inv(K) * (1 - r2), x0, r2, empty, c)
+
+
+def image_ellipse(T, t0, A, lo, hi, weighting="min-norm", c=None):
+    """The image ``x = T tau + t0`` of the torque ellipse: centre ``T tc + t0``, shape ``T E^-1 T^T``."""
+    E, tc, c = torque_ellipse_weight(A, lo, hi, weighting, c)
+    return _ellipse(T @ np.linalg.inv(E) @ T.T, T @ tc + t0, 0.0, False, c)
+
+
+def image_polygon(T, t0, A, lo, hi):
+    """The image ``T Z + t0`` of the torque zonotope: the hull of its ``2^M`` mapped corners."""
+    return polygon_from_points(corners(np.asarray(A, float), lo, hi) @ T.T + t0)
+
+
+# ----------------------------------------------------- the two readings, both spaces
+
+
+def task_map(dyn, load, space="force"):
+    """``(Qm, b)`` of ``tau = Qm x + b``: ``(Q, b)`` in force space (``load = inv_mass``),
+    ``(R, b)`` in acceleration space (``load = mass``)."""
+    if space == "force":
+        return q_matrix(dyn, load), bias_torque(dyn, load)
+    return r_matrix(dyn, load), bias_torque_acceleration(dyn, load)
+
+
+def dynamic_map(dyn, load, space="force"):
+    """``(T, t0)`` of the dynamic reading ``x = T tau + t0`` in ``space``."""
+    return dynamic_affine(dyn, load) if space == "force" else dynamic_affine_acceleration(dyn, load)
+
+
+def polytope(dyn, A, lo, hi, load, space="force", redundancy="min-norm"):
+    """The exact set of forces (accelerations) in either reading, as a :class:`Polygon`.
+
+    ``"min-norm"``: ``{x : Qm x + b in Z}`` (:func:`slice_polygon`); ``"dynamic"``:
+    the image ``T Z + t0`` of the box's corners through the solved dynamics.
+    """
+    if redundancy == "min-norm":
+        return slice_polygon(*task_map(dyn, load, space), A, lo, hi)
+    return image_polygon(*dynamic_map(dyn, load, space), A, lo, hi)
+
+
+def ellipse(dyn, A, lo, hi, load, space="force", redundancy="min-norm", weighting="min-norm", c=None):
+    """The extended IME in either reading, as an :class:`Ellipse`."""
+    if redundancy == "min-norm":
+        return slice_ellipse(*task_map(dyn, load, space), A, lo, hi, weighting, c)
+    return image_ellipse(*dynamic_map(dyn, load, space), A, lo, hi, weighting, c)
+
+
+def dme_polygon(dyn, A, lo, hi):
+    """Yoshikawa's ``xdd = J M^-1 (tau - C - G) + Jd qd`` image of ``Z`` (the acceleration polytope at mass 0)."""
+    B = dyn.J @ np.linalg.inv(dyn.M)
+    return polygon_from_points((corners(np.asarray(A, float), lo, hi) - dyn.h) @ B.T + dyn.jdqd)

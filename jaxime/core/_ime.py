@@ -114,7 +114,7 @@ def _result(matrix, shape, center, bias, ell, indices, holding=None, empty=None)
 def _square_finite(sm, ell):
     """The finite-load formulas: shape ``T E^-1 T^T``, finite at every posture for ``beta > 0``."""
     sig = la.quad(sm.T, ell.shape_matrix)
-    det_sig = (sm.det_j / la.det(sm.K)) ** 2 * la.det(ell.shape_matrix)
+    det_sig = (sm.det_j / sm.det_k) ** 2 * la.det(ell.shape_matrix)
     matrix = la.safe_div(la.adj(sig), det_sig[..., None, None])
     return _result(matrix, sig, sm.finite_center, sm.finite_bias, ell, _indices_from_shape(sig, det_sig))
 

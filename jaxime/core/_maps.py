@@ -91,6 +91,8 @@ class SquareMap:
       K: ``alpha J^T J + beta M``: positive definite for ``beta > 0``, and at
         ``beta = 0`` away from singular postures (``beta = 1`` is used at singular
         held postures, where the finite-load formulas do not apply).
+      beta: the ``beta`` of ``K`` (1 at singular held postures).
+      det_k: ``det K``, free of cancellation for 2x2 ``J``.
       T: ``Q^-1 = J K^-1`` by the finite-load formula.
       bias, center: ``x`` at ``tau = 0`` and at ``tau = ell_center``, the held
         end point's formulas where ``held``.
@@ -101,11 +103,36 @@ class SquareMap:
     singular: jnp.ndarray
     held: jnp.ndarray
     K: jnp.ndarray
+    beta: jnp.ndarray
+    det_k: jnp.ndarray
     T: jnp.ndarray
     bias: jnp.ndarray
     center: jnp.ndarray
     finite_bias: jnp.ndarray
     finite_center: jnp.ndarray
+
+
+def _inverse_map2(J, M, det_j, alpha, beta):
+    """``(T, det K, Lambda)`` for 2x2 ``J``, free of cancellation near singular postures.
+
+    With ``K = alpha J^T J + beta M`` the push-through identity gives
+    ``T = J K^-1 = (alpha det J adj(J)^T + beta J adj(M)) / det K`` and
+    ``det K = alpha^2 det(J)^2 + alpha beta tr(J adj(M) J^T) + beta^2 det M``: sums of
+    products and positive terms, with ``det J`` from the one cut-off. The entries
+    of ``K`` and ``adj(K)`` would cancel to ``O(det J)`` there instead, which in
+    float32 leaves nothing of a small ``beta``.
+    """
+    adj_m = la.adj(M)
+    j_adj_m = la.mm(J, adj_m)
+    a, b = alpha[..., None, None], beta[..., None, None]
+    trace = la.sum_last(la.sum_last(j_adj_m * J))
+    det_m = la.det(M)
+    det_k = alpha**2 * det_j**2 + alpha * beta * trace + beta**2 * det_m
+    T = (a * det_j[..., None, None] * la.mT(la.adj(J)) + b * j_adj_m) / det_k[..., None, None]
+    # Lambda = (alpha J M^-1 J^T + beta I)^-1 = det M adj(S) / det K, S = alpha J adj(M) J^T / det M + beta I.
+    s_num = a * la.mm(j_adj_m, la.mT(J)) + b * det_m[..., None, None] * jnp.eye(2, dtype=J.dtype)
+    lam = la.adj(s_num) / det_k[..., None, None]
+    return T, det_k, lam
 
 
 def square_map(dyn, ell_center, alpha, beta, gamma):
@@ -115,14 +142,19 @@ def square_map(dyn, ell_center, alpha, beta, gamma):
     singular, det_j = jacobian_singular(J)
     det_j = jnp.where(singular, 0, det_j)
     held = beta == 0
-    b2 = jnp.where(held & singular, 1, beta)[..., None, None]
+    b_eff = jnp.where(held & singular, 1, beta)
+    b2 = b_eff[..., None, None]
     K = a2 * la.mm(JT, J) + b2 * M
-    T = la.mm(J, la.adj(K)) / la.det(K)[..., None, None]
-    # bias = Lambda (Jd qd - gravity) + gamma gravity - T h, Lambda = (alpha J M^-1 J^T + beta I)^-1.
     eye = jnp.eye(J.shape[-2], dtype=J.dtype)
-    lam_inv = a2 * la.quad(J, la.inv(M)) + b2 * eye
+    if J.shape[-1] == 2:
+        T, det_k, lam = _inverse_map2(J, M, det_j, alpha, b_eff)
+    else:
+        det_k = la.det(K)
+        T = la.mm(J, la.adj(K)) / det_k[..., None, None]
+        lam = la.inv(a2 * la.quad(J, la.inv(M)) + b2 * eye)
+    # bias = Lambda (Jd qd - gravity) + gamma gravity - T h, Lambda = (alpha J M^-1 J^T + beta I)^-1.
     acc = dyn.jdot_qd - dyn.gravity
-    finite_bias = la.mv(la.inv(lam_inv), acc) + gamma[..., None] * dyn.gravity - la.mv(T, dyn.bias)
+    finite_bias = la.mv(lam, acc) + gamma[..., None] * dyn.gravity - la.mv(T, dyn.bias)
     finite_center = finite_bias + la.mv(T, ell_center)
     # Held end point: J^-T (M J^-1 (Jd qd - g) + tau_c - h), as adjugates over det J^2.
     adj_jt = la.mT(la.adj(J))
@@ -131,7 +163,7 @@ def square_map(dyn, ell_center, alpha, beta, gamma):
     den = (det_j**2)[..., None]
     bias = jnp.where(held[..., None], la.safe_div(num_b, den), finite_bias)
     center = jnp.where(held[..., None], la.safe_div(num_c, den), finite_center)
-    return SquareMap(det_j, singular, held, K, T, bias, center, finite_bias, finite_center)
+    return SquareMap(det_j, singular, held, K, b_eff, det_k, T, bias, center, finite_bias, finite_center)
 
 
 @pytree_dataclass

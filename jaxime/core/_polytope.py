@@ -77,16 +77,18 @@ def _result(verts, count, normals, offsets, center, bias, inradius, empty, unbou
     return Polytope(verts, mask, count, normals, offsets, center, bias, inradius, zero_margin, empty, unbounded)
 
 
-def _square_polygon(sm, J, actuation, alpha, finite_only):
+def _square_polygon(sm, J, M, actuation, alpha, finite_only):
     tau_c = act_lib.torque_center(actuation)
-    held, det_j = sm.held & ~finite_only, sm.det_j
+    held = jnp.zeros_like(sm.held) if finite_only else sm.held
+    det_j = sm.det_j
     adj_jt = la.mT(la.adj(J))
     h2 = held[..., None, None]
     # Q^-1: J K^-1 for finite loads, J^-T / alpha = adj(J)^T / (alpha det J) at the held end point.
     inv_num = jnp.where(h2, adj_jt, sm.T)
     inv_den = jnp.where(held, alpha * det_j, 1)
-    # Q^T: adj(J)^T K / det J for finite loads, alpha J at the held end point.
-    qt_num = jnp.where(h2, alpha[..., None, None] * J, la.mm(adj_jt, sm.K))
+    # Q^T: adj(J)^T K / det J for finite loads (adj(J)^T J^T = det J I), alpha J at the held end point.
+    finite_qt = alpha[..., None, None] * sm.det_j[..., None, None] * J + sm.beta[..., None, None] * la.mm(adj_jt, M)
+    qt_num = jnp.where(h2, alpha[..., None, None] * J, finite_qt)
     qt_den = jnp.where(held, 1, det_j)
     bias = jnp.where(held[..., None], sm.bias, sm.finite_bias)
     center = jnp.where(held[..., None], sm.center, sm.finite_center)
@@ -99,12 +101,12 @@ def _square_polygon(sm, J, actuation, alpha, finite_only):
 
 def _square(dyn, actuation, alpha, beta, gamma):
     sm = square_map(dyn, act_lib.torque_center(actuation), alpha, beta, gamma)
-    poly = _square_polygon(sm, dyn.jacobian, actuation, alpha, False)
+    poly = _square_polygon(sm, dyn.jacobian, dyn.mass_matrix, actuation, alpha, False)
     sg = jax.lax.stop_gradient
 
     def finite(b):
         smf = square_map(sg(dyn), act_lib.torque_center(sg(actuation)), sg(alpha), b, sg(gamma))
-        return _square_polygon(smf, sg(dyn.jacobian), sg(actuation), sg(alpha), True)
+        return _square_polygon(smf, sg(dyn.jacobian), sg(dyn.mass_matrix), sg(actuation), sg(alpha), True)
 
     return with_load_derivative(poly, finite, beta, sm.held & ~sm.singular)
 

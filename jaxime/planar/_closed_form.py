@@ -125,7 +125,7 @@ def _constants(arm, actuation, weighting):
 
 
 def _indices(k, q2, beta, held):
-    """``((w11, w12, w21, w22, s), (w_v, w_m, w_r, sigma1, sigma2))``; ``held`` picks the ``beta = 0`` formulas."""
+    """``((w11, w12, w21, w22, s, |det J|), (w_v, w_m, w_r, sigma1, sigma2))``; ``held`` picks the ``beta = 0`` formulas."""
     c2, s2 = jnp.cos(q2), jnp.sin(q2)
     l1, l2 = k.l1, k.l2
     det_j = k.l1l2 * s2
@@ -133,18 +133,21 @@ def _indices(k, q2, beta, held):
     frob2 = k.a_g + k.d_g + 2 * k.h_g * c2
     det_j = jnp.where(jnp.abs(det_j) <= singular_cutoff(frob2, 2, 2, det_j.dtype), 0, det_j)
     mfe = held
-    a = k.a_g + beta * k.a_m
-    d = k.d_g + beta * k.d_m
-    h = k.h_g + beta * k.h_m
-    hc = h * c2
-    det_k = d * (a - d) - hc * hc
-    # W = K adj(J') with adj(J') = [[l2 c2, l2 s2], [-(l1 + l2 c2), -l2 s2]]; J'^T at beta = 0.
+    # M = [[a_m + 2 h_m c2, d_m + h_m c2], [d_m + h_m c2, d_m]] (rotation-free part).
+    m11, m12, m22 = k.a_m + 2 * k.h_m * c2, k.d_m + k.h_m * c2, k.d_m
+    det_m = m11 * m22 - m12 * m12
+    # J' = J at q1 = 0 = [[-l2 s2, -l2 s2], [l1 + l2 c2, l2 c2]]; adj(J') = [[l2 c2, l2 s2], [-(l1 + l2 c2), -l2 s2]].
     l2c, l2s = l2 * c2, l2 * s2
-    u = a - d + hc  # K11 - K12
-    w11 = jnp.where(mfe, -l2s, u * l2c - (d + hc) * l1)
-    w12 = jnp.where(mfe, l1 + l2c, u * l2s)
-    w21 = jnp.where(mfe, -l2s, hc * l2c - d * l1)
-    w22 = jnp.where(mfe, l2c, hc * l2s)
+    j11, j12, j21, j22 = -l2s, -l2s, l1 + l2c, l2c
+    a11, a12, a21, a22 = l2c, l2s, -(l1 + l2c), -l2s
+    # det K = det J^2 + beta tr(J adj(M) J^T) + beta^2 det M: positive terms, no cancellation.
+    quad = lambda x, y: m22 * x * x - 2 * m12 * x * y + m11 * y * y  # (x, y) adj(M) (x, y)^T
+    det_k = det_j * det_j + beta * (quad(j11, j12) + quad(j21, j22)) + beta * beta * det_m
+    # W = K adj(J') = det J J'^T + beta M adj(J') (as G adj(J') = det J J'^T); J'^T at beta = 0.
+    w11 = jnp.where(mfe, j11, det_j * j11 + beta * (m11 * a11 + m12 * a21))
+    w12 = jnp.where(mfe, j21, det_j * j21 + beta * (m11 * a12 + m12 * a22))
+    w21 = jnp.where(mfe, j12, det_j * j12 + beta * (m12 * a11 + m22 * a21))
+    w22 = jnp.where(mfe, j22, det_j * j22 + beta * (m12 * a12 + m22 * a22))
     z11 = k.r11 * w11 + k.r12 * w21
     z12 = k.r11 * w12 + k.r12 * w22
     z21 = k.r22 * w21
@@ -158,7 +161,7 @@ def _indices(k, q2, beta, held):
     w_r = p * s / (zmax * zmax)
     sigma1 = jnp.where(s > 0, zmax / jnp.where(s > 0, s, 1), jnp.inf)
     sigma2 = p / zmax
-    return (w11, w12, w21, w22, s), (w_v, w_m, w_r, sigma1, sigma2)
+    return (w11, w12, w21, w22, s, abs_j), (w_v, w_m, w_r, sigma1, sigma2)
 
 
 def _inradius(k, w, s):
@@ -183,13 +186,13 @@ def _planar2_jit(arm, actuation, q, beta, weighting):
 
     def values(k, q2, beta, held):
         w, (w_v, w_m, w_r, sigma1, sigma2) = _indices(k, q2, beta, held)
-        return (w_v, w_m, w_r, sigma1, sigma2, _inradius(k, w[:4], w[4])), w[4]
+        return (w_v, w_m, w_r, sigma1, sigma2, _inradius(k, w[:4], w[4])), w[5]
 
-    (w_v, w_m, w_r, sigma1, sigma2, inradius), s = values(k, q2, beta, beta == 0)
+    (w_v, w_m, w_r, sigma1, sigma2, inradius), abs_j = values(k, q2, beta, beta == 0)
     # At the held end point, d / d inv_mass is the finite-load formulas' one-sided derivative.
     sg = jax.lax.stop_gradient
     finite = lambda b: values(sg(k), sg(q2), b, jnp.zeros_like(b, bool))[0]
-    active = (beta == 0) & (s > 0)
+    active = (beta == 0) & (abs_j > 0)
     w_v, w_m, w_r, sigma1, sigma2, inradius = with_load_derivative((w_v, w_m, w_r, sigma1, sigma2, inradius), finite, beta, active)
     batch = w_m.shape
     c_omp = jnp.broadcast_to(k.c_omp, batch)
