@@ -139,6 +139,23 @@ def generators(act):
     return act.alignment * half_range(act)[..., None, :]
 
 
+def generator_scale(act):
+    """``(...)``: the generators' largest entry (1 where all vanish): the unit of the torque set."""
+    s = jnp.max(jnp.abs(generators(act)), (-1, -2))
+    return jnp.where(s > 0, s, 1)
+
+
+def in_units_of_generators(act):
+    """``act`` with its bounds divided by :func:`generator_scale`: the same shapes, of order one.
+
+    Scale-free quantities (``c_omp``, facet directions) are computed from it, so
+    that no product of ``N`` generators overflows or underflows whatever the
+    units of the limits.
+    """
+    s = generator_scale(act)[..., None]
+    return act.replace(lower=act.lower / s, upper=act.upper / s)
+
+
 def torque_center(act):
     """Centre of the joint-torque zonotope, ``A (lower + upper) / 2``, ``(..., N)``."""
     return la.mv(act.alignment, (act.lower + act.upper) / 2)
@@ -152,11 +169,11 @@ def facet_normals(act):
     """Normals of the zonotope's facets, one per set of ``N - 1`` generators, ``(..., F, N)``.
 
     A normal is orthogonal to its ``N - 1`` generators (the generalised cross
-    product of their cofactors); it is not normalised and is zero where those
-    generators are dependent (no facet). Each normal stands for the facet pair
-    ``+-n``.
+    product of their cofactors, computed from the generators divided by their
+    largest entry); it is not normalised and is zero where those generators are
+    dependent (no facet). Each normal stands for the facet pair ``+-n``.
     """
-    g = generators(act)
+    g = generators(in_units_of_generators(act))
     n, m = act.n_joints, act.n_actuators
     if n == 1:
         return jnp.ones(g.shape[:-2] + (1, 1), g.dtype)
@@ -216,6 +233,7 @@ def compensation_factor(act, weighting="min-norm"):
     Returns:
       ``(...)`` array; for the min-norm weighting it lies in ``(0, 1]``.
     """
+    act = in_units_of_generators(act)  # c_omp is free of units
     k0 = torque_shape(act, weighting)
     normals = facet_normals(act)
     support = la.safe_sqrt(jnp.sum(normals * la.mv(k0[..., None, :, :], normals), -1))

@@ -46,7 +46,10 @@ def torque_ellipse(actuation, weighting="min-norm"):
       0.7071...
     """
     act_lib.check_weighting(weighting)
-    k0 = act_lib.torque_shape(actuation, weighting)
-    c = act_lib.compensation_factor(actuation, weighting)
+    # In units of the generators, then back: no determinant of N torques over- or underflows.
+    s2 = (act_lib.generator_scale(actuation) ** 2)[..., None, None]
+    unit = act_lib.in_units_of_generators(actuation)
+    k0 = act_lib.torque_shape(unit, weighting)
+    c = act_lib.compensation_factor(unit, weighting)
     shape = k0 / (c * c)[..., None, None]
-    return TorqueEllipse(la.inv(shape), shape, act_lib.torque_center(actuation), c)
+    return TorqueEllipse(la.inv(shape) / s2, shape * s2, act_lib.torque_center(actuation), c)

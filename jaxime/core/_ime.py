@@ -29,7 +29,7 @@ import jax.numpy as jnp
 from . import _actuation as act_lib
 from . import _linalg as la
 from ._dynamics import check_dynamics, check_reading, held_end_point, load_parameter
-from ._ellipse import torque_ellipse
+from ._ellipse import TorqueEllipse, torque_ellipse
 from ._maps import dynamic_map, min_norm_map, square_map, with_load_derivative
 from ._pytree import pytree_dataclass
 
@@ -136,11 +136,19 @@ def _square(dyn, ell, alpha, beta, gamma):
     return _pick(held, sensor, loads)
 
 
-def _min_norm(dyn, ell, alpha, beta, gamma):
-    """The exact slice of the torque ellipse by ``tau = Q x + b`` (redundant arm)."""
+def _min_norm(dyn, ell, alpha, beta, gamma, scale):
+    """The exact slice of the torque ellipse by ``tau = Q x + b`` (redundant arm).
+
+    ``ell`` is the torque ellipse with its weight multiplied by ``scale^2``; ``Q``
+    is divided by its largest entry, so that ``Q^T E Q`` neither overflows nor
+    underflows for huge loads or near-singular postures; the result is in the
+    units of ``ell``.
+    """
     mn = min_norm_map(dyn, alpha, beta, gamma)
-    Q, E = mn.Q, ell.weight
     m, n = dyn.jacobian.shape[-2:]
+    qs = jnp.max(jnp.abs(mn.Q), (-1, -2))
+    qs = jnp.where(qs > 0, qs, 1)
+    Q, E = mn.Q / qs[..., None, None], ell.weight
     g = la.mm(la.mm(la.mT(Q), E), Q)
     det_g = la.det_congruence2(Q, E) if m == 2 else la.det(g)
     det_g = jnp.where(mn.singular & (beta == 0), 0, jnp.maximum(det_g, 0))
@@ -149,6 +157,7 @@ def _min_norm(dyn, ell, alpha, beta, gamma):
     tol = 16 * max(m, n) * jnp.finfo(Q.dtype).eps
     coef_c, r2 = la.weighted_least_squares(mn.span, ell.center - mn.b, E, tol)
     coef_b, _ = la.weighted_least_squares(mn.span, -mn.b, E, tol)
+    r2 = r2 / scale**2
     center, bias = la.mv(mn.jjt, coef_c), la.mv(mn.jjt, coef_b)
     sigma, w_v, w_m, w_r = _indices_from_matrix(g, det_g)
     flat = mn.singular & (beta > 0)
@@ -157,14 +166,15 @@ def _min_norm(dyn, ell, alpha, beta, gamma):
     root = la.safe_sqrt(level)
     gone = flat | empty
     zero = jnp.zeros_like(w_m)
-    w_m = jnp.where(gone, zero, w_m * root)
-    w_v = jnp.where(gone, zero, w_v * root**m)
+    w_m = jnp.where(gone, zero, w_m * root / qs)
+    w_v = jnp.where(gone, zero, w_v * (root / qs) ** m)
     w_r = jnp.where(gone, zero, w_r)
     # At a flat (singular, finite-load) posture the smaller singular values have no unique
     # limit (it depends on the approach): report the ellipse collapsed.
-    sigma = jnp.where(gone[..., None], jnp.inf, sigma / jnp.where(empty, 1, root)[..., None])
-    matrix = jnp.where(gone[..., None, None], la.safe_div(la.adj(g), jnp.zeros_like(g)), g / jnp.where(gone, 1, level)[..., None, None])
-    shape = jnp.where(gone[..., None, None], 0, la.safe_div(la.adj(g), det_g[..., None, None]) * level[..., None, None])
+    sigma = jnp.where(gone[..., None], jnp.inf, sigma * (qs / jnp.where(empty, 1, root))[..., None])
+    q2 = (qs * qs)[..., None, None]
+    matrix = jnp.where(gone[..., None, None], la.safe_div(la.adj(g), jnp.zeros_like(g)), g * q2 / jnp.where(gone, 1, level)[..., None, None])
+    shape = jnp.where(gone[..., None, None], 0, la.safe_div(la.adj(g), det_g[..., None, None]) * level[..., None, None] / q2)
     return _result(matrix, shape, center, bias, ell, (sigma, w_v, w_m, w_r), r2, empty)
 
 
@@ -202,22 +212,69 @@ def _dynamic(dyn, ell, alpha, beta, gamma):
     return _result(matrix, shape, center, bias, ell, indices)
 
 
+def _normalised(ell, actuation):
+    """The torque ellipse in units of the generators' largest entry ``s``: weight ``s^2 E``, shape ``E^-1 / s^2``.
+
+    The measures are computed in these units, where the ellipse's matrices are of
+    order one whatever the units of the limits, and scaled back at the end.
+    """
+    s = act_lib.generator_scale(actuation)
+    s2 = (s * s)[..., None, None]
+    return TorqueEllipse(ell.weight * s2, ell.shape_matrix / s2, ell.center, ell.c_omp), s
+
+
+def _in_torque_units(ime, s, m):
+    """``ime`` of the ellipse normalised by :func:`_normalised`, in the units of the limits."""
+    s2 = (s * s)[..., None, None]
+    return ime.replace(
+        matrix=ime.matrix / s2,
+        shape_matrix=ime.shape_matrix * s2,
+        sigma=ime.sigma / s[..., None],
+        w_v=ime.w_v * s**m,
+        w_m=ime.w_m * s,
+    )
+
+
+def nan_inputs(dyn, actuation, load):
+    """``(...)`` bool: a NaN anywhere in the inputs of one batch entry (its outputs are made NaN)."""
+    any_nan = lambda x, k: jnp.any(jnp.isnan(x), tuple(range(-k, 0))) if k else jnp.isnan(x)
+    leaves = ((dyn.jacobian, 2), (dyn.jdot_qd, 1), (dyn.mass_matrix, 2), (dyn.bias, 1), (dyn.gravity, 1))
+    leaves += ((actuation.alignment, 2), (actuation.lower, 1), (actuation.upper, 1), (load, 0))
+    return functools.reduce(jnp.logical_or, (any_nan(x, k) for x, k in leaves))
+
+
+def propagate_nan(result, bad):
+    """Every float field of ``result`` NaN where ``bad``: a NaN input never hides behind a guard."""
+
+    def one(x):
+        if not jnp.issubdtype(x.dtype, jnp.inexact):
+            return x
+        b = bad.reshape(bad.shape + (1,) * (x.ndim - bad.ndim)) if x.ndim >= bad.ndim else bad
+        return jnp.where(b, jnp.nan, x)
+
+    return jax.tree_util.tree_map(one, result)
+
+
 def _ime(dyn, actuation, alpha, beta, gamma, weighting, redundancy):
     m, n = dyn.jacobian.shape[-2:]
-    ell = torque_ellipse(actuation, weighting)
+    ell, s = _normalised(torque_ellipse(actuation, weighting), actuation)
     if n == m:
-        return _square(dyn, ell, alpha, beta, gamma)
-    if redundancy == "dynamic":
-        return _dynamic(dyn, ell, alpha, beta, gamma)
-    return _min_norm(dyn, ell, alpha, beta, gamma)
+        out = _square(dyn, ell, alpha, beta, gamma)
+    elif redundancy == "dynamic":
+        out = _dynamic(dyn, ell, alpha, beta, gamma)
+    else:
+        out = _min_norm(dyn, ell, alpha, beta, gamma, s)
+    return _in_torque_units(out, s, m)
 
 
 @functools.partial(jax.jit, static_argnames=("weighting", "space", "redundancy"))
 def _ime_jit(dyn, actuation, load, weighting, space, redundancy):
     one, zero = jnp.ones_like(load), jnp.zeros_like(load)
     if space == "force":
-        return _ime(held_end_point(dyn, load), actuation, one, load, zero, weighting, redundancy)
-    return _ime(dyn, actuation, load, one, one, weighting, redundancy)
+        out = _ime(held_end_point(dyn, load), actuation, one, load, zero, weighting, redundancy)
+    else:
+        out = _ime(dyn, actuation, load, one, one, weighting, redundancy)
+    return propagate_nan(out, nan_inputs(dyn, actuation, load))
 
 
 def extended_ime_from_dynamics(dyn, actuation, inv_mass=0.0, *, weighting="min-norm", redundancy="min-norm"):

@@ -11,9 +11,16 @@ from . import _linalg as la
 
 
 def unit(v):
-    """``(v / |v|, |v|)`` over the last axis; a zero vector stays zero."""
-    n = la.safe_norm(v)
-    return v / jnp.where(n > 0, n, 1)[..., None], n
+    """``(v / |v|, |v|)`` over the last axis; a zero vector stays zero.
+
+    The norm is taken of ``v`` over its largest entry, so that it neither
+    overflows nor underflows for vectors of any scale.
+    """
+    big = jnp.max(jnp.abs(v), -1)
+    big = jnp.where(big > 0, big, 1)
+    u = v / big[..., None]
+    n = la.safe_norm(u)
+    return u / jnp.where(n > 0, n, 1)[..., None], n * big
 
 
 def zonogon_preimage(gens, tz, inv_num, inv_den, qt_num, qt_den, bias):

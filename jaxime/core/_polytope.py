@@ -22,6 +22,7 @@ from . import _actuation as act_lib
 from . import _linalg as la
 from ._dynamics import check_dynamics, check_reading, held_end_point, load_parameter
 from ._ellipse import torque_ellipse
+from ._ime import nan_inputs, propagate_nan
 from ._maps import dynamic_map, min_norm_map, square_map, with_load_derivative
 from ._polygon import halfplane_polygon, unit, zonogon_preimage
 from ._pytree import pytree_dataclass
@@ -172,8 +173,10 @@ def _polytope(dyn, actuation, alpha, beta, gamma, redundancy):
 def _polytope_jit(dyn, actuation, load, space, redundancy):
     one, zero = jnp.ones_like(load), jnp.zeros_like(load)
     if space == "force":
-        return _polytope(held_end_point(dyn, load), actuation, one, load, zero, redundancy)
-    return _polytope(dyn, actuation, load, one, one, redundancy)
+        out = _polytope(held_end_point(dyn, load), actuation, one, load, zero, redundancy)
+    else:
+        out = _polytope(dyn, actuation, load, one, one, redundancy)
+    return propagate_nan(out, nan_inputs(dyn, actuation, load))
 
 
 def _check_planar(dyn):

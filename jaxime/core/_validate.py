@@ -14,8 +14,29 @@ def is_concrete(x):
     return not isinstance(x, jax.core.Tracer)
 
 
+#: Floating dtypes too coarse for the measures: their singular cut-off spans whole tenths of a radian.
+_TOO_COARSE = (jnp.float16, jnp.bfloat16)
+
+
+def check_float_dtype(name, dtype):
+    """Raises unless ``dtype`` is float32 or float64."""
+    dtype = jnp.dtype(dtype)
+    if not jnp.issubdtype(dtype, jnp.floating):
+        raise TypeError(f"{name}: expected a float dtype (float32 or float64), got {dtype}")
+    if dtype in tuple(jnp.dtype(d) for d in _TOO_COARSE):
+        raise TypeError(
+            f"{name}: {dtype} is too coarse for these measures (its singular cut-off covers |q| < 0.1 rad); "
+            "use float32 or float64"
+        )
+    return dtype
+
+
 def as_float_array(name, x, dtype=None):
-    """``x`` as a JAX float array (its own float dtype kept unless ``dtype`` is given)."""
+    """``x`` as a real JAX float array (its own float32/float64 dtype kept unless ``dtype`` is given).
+
+    Integers and booleans become JAX's default float; complex numbers and
+    float16/bfloat16 are refused with a message that names ``name``.
+    """
     if isinstance(x, jax.Array) or isinstance(x, jax.core.Tracer):
         arr = x
     else:
@@ -25,10 +46,15 @@ def as_float_array(name, x, dtype=None):
             raise TypeError(f"{name}: expected an array of numbers, got {type(x).__name__} ({e})") from None
         if arr.dtype == object or not (np.issubdtype(arr.dtype, np.number) or arr.dtype == bool):
             raise TypeError(f"{name}: expected an array of numbers, got dtype {arr.dtype}")
+    if jnp.issubdtype(arr.dtype, jnp.complexfloating):
+        raise TypeError(f"{name}: expected real numbers, got complex values (dtype {arr.dtype})")
     if dtype is None:
         dtype = arr.dtype if jnp.issubdtype(arr.dtype, jnp.floating) else jnp.result_type(float)
         if not jax.config.jax_enable_x64 and dtype == np.float64:
             dtype = jnp.float32
+        check_float_dtype(name, dtype)
+    else:
+        check_float_dtype("dtype", dtype)
     return jnp.asarray(arr, dtype)
 
 

@@ -9,12 +9,14 @@ Not part of the front door: names here may change between minor versions.
   ``check_finite``, ``check_positive``, ``check_nonnegative``, ``is_concrete``.
 - the core's shared rules: :func:`load_parameter`, :func:`held_end_point`,
   :func:`check_dynamics`, :func:`check_reading`, :func:`singular_tolerance`,
-  :func:`jacobian_singular`, :func:`with_load_derivative`, and the 2-D polygon helpers.
+  :func:`jacobian_singular`, :func:`with_load_derivative`, :func:`propagate_nan`, and the 2-D
+  polygon helpers.
 """
 
 from . import _linalg as linalg
-from ._actuation import WEIGHTINGS, check_weighting, half_range, support_offsets
+from ._actuation import WEIGHTINGS, check_weighting, generator_scale, half_range, in_units_of_generators, support_offsets
 from ._dynamics import READINGS, check_dynamics, check_reading, held_end_point, load_parameter
+from ._ime import nan_inputs, propagate_nan
 from ._maps import jacobian_singular, singular_cutoff, singular_tolerance, with_load_derivative
 from ._polygon import halfplane_polygon, unit, zonogon_preimage
 from ._pytree import pytree_dataclass, static_field
@@ -31,12 +33,16 @@ __all__ = [
     "check_reading",
     "check_shape",
     "check_weighting",
+    "generator_scale",
     "half_range",
     "halfplane_polygon",
     "held_end_point",
+    "in_units_of_generators",
     "is_concrete",
     "jacobian_singular",
     "linalg",
+    "nan_inputs",
+    "propagate_nan",
     "load_parameter",
     "pytree_dataclass",
     "singular_cutoff",

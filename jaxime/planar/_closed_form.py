@@ -37,7 +37,7 @@ import jax
 import jax.numpy as jnp
 
 from ..core import facet_normals, torque_ellipse
-from ..core.internal import check_weighting, with_load_derivative, load_parameter, pytree_dataclass, singular_cutoff, support_offsets
+from ..core.internal import check_weighting, generator_scale, in_units_of_generators, propagate_nan, with_load_derivative, load_parameter, pytree_dataclass, singular_cutoff, support_offsets
 from ._measures import check_arm, joint_array
 
 
@@ -181,7 +181,12 @@ def _inradius(k, w, s):
 
 @functools.partial(jax.jit, static_argnames=("weighting",))
 def _planar2_jit(arm, actuation, q, beta, weighting):
-    k = _constants(arm, actuation, weighting)
+    # In units of the longest link and of the largest generator, then back: every power of a
+    # length or a torque below stays of order one.
+    length = jnp.max(arm.lengths, -1)
+    torque = generator_scale(actuation)
+    unit_arm = arm.replace(lengths=arm.lengths / length[..., None], com=arm.com / length[..., None], inertia=arm.inertia / (length**2)[..., None])
+    k = _constants(unit_arm, in_units_of_generators(actuation), weighting)
     q2 = q[..., 1]
 
     def values(k, q2, beta, held):
@@ -194,9 +199,15 @@ def _planar2_jit(arm, actuation, q, beta, weighting):
     finite = lambda b: values(sg(k), sg(q2), b, jnp.zeros_like(b, bool))[0]
     active = (beta == 0) & (abs_j > 0)
     w_v, w_m, w_r, sigma1, sigma2, inradius = with_load_derivative((w_v, w_m, w_r, sigma1, sigma2, inradius), finite, beta, active)
+    f = torque / length  # the unit of force
+    w_v, w_m, inradius, sigma1, sigma2 = w_v * f * f, w_m * f, inradius * f, sigma1 / f, sigma2 / f
     batch = w_m.shape
     c_omp = jnp.broadcast_to(k.c_omp, batch)
-    return Planar2Indices(w_v, w_m, w_r, jnp.stack([sigma1, sigma2], -1), c_omp, inradius)
+    out = Planar2Indices(w_v, w_m, w_r, jnp.stack([sigma1, sigma2], -1), c_omp, inradius)
+    params = jnp.concatenate([arm.lengths, arm.masses, arm.com, arm.inertia], -1)
+    bad = jnp.isnan(q2) | jnp.isnan(beta) | jnp.any(jnp.isnan(params), -1)
+    bad = bad | jnp.any(jnp.isnan(actuation.alignment), (-1, -2)) | jnp.any(jnp.isnan(actuation.lower) | jnp.isnan(actuation.upper), -1)
+    return propagate_nan(out, bad)
 
 
 def _check(arm, actuation, q, inv_mass):

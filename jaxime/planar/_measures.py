@@ -9,7 +9,7 @@ from ..core import (
     extended_ime_from_dynamics,
     force_polytope_from_dynamics,
 )
-from ..core.internal import as_float_array, check_finite
+from ..core.internal import as_float_array, check_finite, is_concrete
 from ._arm import PlanarArm, dynamics
 
 
@@ -45,7 +45,14 @@ def arm_dynamics(arm, actuation, q, qd=None):
             np.broadcast_shapes(q.shape, qd.shape)
         except ValueError:
             raise ValueError(f"qd: shape {tuple(qd.shape)} does not broadcast against q's {tuple(q.shape)}") from None
-    return dynamics(arm, q, qd)
+    dyn = dynamics(arm, q, qd)
+    if qd is not None and is_concrete(dyn.bias) and not np.all(np.isfinite(np.asarray(dyn.bias))):
+        big = float(np.max(np.abs(np.asarray(qd))))
+        raise ValueError(
+            f"qd: the arm's velocity torques overflow {dyn.bias.dtype} at these velocities (|qd| up to {big:.3g} rad/s); "
+            "give velocities whose squares the dtype can hold"
+        )
+    return dyn
 
 
 def extended_ime(arm, actuation, q, qd=None, inv_mass=0.0, *, weighting="min-norm", redundancy="min-norm"):
