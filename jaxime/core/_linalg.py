@@ -106,11 +106,18 @@ def adj(a):
 
 
 def inv(a):
-    """Inverse of a small nonsingular matrix (closed form up to 3x3)."""
+    """Inverse of a small nonsingular matrix (closed form up to 3x3).
+
+    Computed for ``a`` over its largest entry, so that its determinant neither
+    overflows nor underflows whatever the units.
+    """
     n = a.shape[-1]
+    s = jnp.max(jnp.abs(a), (-1, -2))
+    s = jnp.where(s > 0, s, 1)[..., None, None]
+    a = a / s
     if n <= 3:
-        return adj(a) / det(a)[..., None, None]
-    return jnp.linalg.inv(a)
+        return adj(a) / det(a)[..., None, None] / s
+    return jnp.linalg.inv(a) / s
 
 
 def safe_sqrt(x):
@@ -211,6 +218,9 @@ def solve_spd(a, b):
     n = a.shape[-1]
     if n <= 3:
         return mm(inv(a), b)
+    s = jnp.max(jnp.abs(a), (-1, -2))
+    s = jnp.where(s > 0, s, 1)[..., None, None]
+    a, b = a / s, b / s
     if n > 8:
         return jnp.linalg.solve(a, b)
     L = _cholesky_lists(a)
@@ -248,6 +258,12 @@ def weighted_least_squares(x, z, e, tol):
       ``(c (..., m), r2 (...))``: a minimiser and the minimum, ``r2 >= 0``.
     """
     m = x.shape[-1]
+    # Columns and right-hand side in units of their largest entries: no square over- or underflows.
+    big = lambda v: jnp.where(jnp.max(jnp.abs(v), -1) > 0, jnp.max(jnp.abs(v), -1), 1)
+    col_scale = jnp.stack([big(x[..., :, k]) for k in range(m)], -1)
+    z_scale = big(z)
+    x = x / col_scale[..., None, :]
+    z = z / z_scale[..., None]
     dot = lambda u, v: sum_last(u * mv(e, v))
     qs, r = [], [[None] * m for _ in range(m)]
     for k in range(m):
@@ -278,4 +294,4 @@ def weighted_least_squares(x, z, e, tol):
         for j in range(k + 1, m):
             s = s - r[k][j] * c[j]
         c[k] = safe_div(s, r[k][k], 0)
-    return jnp.stack(c, -1), r2
+    return jnp.stack(c, -1) * (z_scale[..., None] / col_scale), r2 * z_scale**2
