@@ -35,6 +35,67 @@ class Dynamics:
     bias: jnp.ndarray
     gravity: jnp.ndarray
 
+    @classmethod
+    def create(cls, jacobian, mass_matrix=None, bias=None, *, jdot_qd=None, gravity=None, dtype=None):
+        """Dynamics from bare matrices, for a model of your own; missing terms default to rest.
+
+        The force set of an arm whose end point is held (``inv_mass = 0``) in the
+        min-norm reading needs only ``J`` and the bias torque: this is
+        pycapacity's ``force_polytope(J, t_max, t_min, t_bias)``, as
+        ``force_polytope_from_dynamics(Dynamics.create(J, bias=t_bias), Actuation.create(np.eye(N), lower=t_min, upper=t_max))``.
+        Vertices come as ``(K, m)`` rows here, where pycapacity returns ``(m, K)`` columns.
+
+        Args:
+          jacobian: ``(..., m, N)``.
+          mass_matrix: ``(..., N, N)`` symmetric positive definite. Default: the
+            identity, which only the held end point's min-norm measures ignore; give
+            the real one for finite loads, the acceleration space and the dynamic reading.
+          bias: ``(..., N)`` joint torque at zero acceleration, ``C + G`` (default 0).
+          jdot_qd: ``(..., m)``, ``Jd qd`` (default 0: at rest).
+          gravity: ``(..., m)`` gravity acceleration in task space (default 0).
+          dtype: float dtype (default: that of ``jacobian``).
+
+        Returns:
+          A :class:`Dynamics` with the broadcast batch shape.
+
+        Example:
+          >>> J = jnp.array([[-0.5, -0.2, -0.1], [0.6, 0.4, 0.2]])
+          >>> dyn = jaxime.Dynamics.create(J, bias=jnp.array([1.0, 0.5, 0.1]))
+          >>> dyn.mass_matrix.shape
+          (3, 3)
+        """
+        jac = as_float_array("jacobian", jacobian, dtype)
+        dtype = jac.dtype
+        if jac.ndim < 2:
+            raise ValueError(f"jacobian: expected shape (..., m, N), got {tuple(jac.shape)}")
+        m, n = jac.shape[-2:]
+        batch = jac.shape[:-2]
+        fields = {
+            "mass_matrix": (mass_matrix, (n, n), lambda: jnp.eye(n, dtype=dtype)),
+            "bias": (bias, (n,), lambda: jnp.zeros(n, dtype)),
+            "jdot_qd": (jdot_qd, (m,), lambda: jnp.zeros(m, dtype)),
+            "gravity": (gravity, (m,), lambda: jnp.zeros(m, dtype)),
+        }
+        arrays = {}
+        for name, (x, tail, default) in fields.items():
+            x = default() if x is None else as_float_array(name, x, dtype)
+            if x.ndim < len(tail) or tuple(x.shape[x.ndim - len(tail) :]) != tail:
+                raise ValueError(f"{name}: expected shape (..., {', '.join(map(str, tail))}) for J of shape (..., {m}, {n}), got {tuple(x.shape)}")
+            arrays[name] = x
+        try:
+            batch = jnp.broadcast_shapes(batch, *(x.shape[: x.ndim - len(fields[k][1])] for k, x in arrays.items()))
+        except ValueError:
+            shapes = ", ".join(f"{k} {tuple(x.shape)}" for k, x in arrays.items())
+            raise ValueError(f"jacobian {tuple(jac.shape)}, {shapes}: batch shapes do not broadcast") from None
+        grow = lambda x, tail: jnp.broadcast_to(x, batch + tail)
+        return cls(
+            grow(jac, (m, n)),
+            grow(arrays["jdot_qd"], (m,)),
+            grow(arrays["mass_matrix"], (n, n)),
+            grow(arrays["bias"], (n,)),
+            grow(arrays["gravity"], (m,)),
+        )
+
 
 def check_dynamics(dyn, actuation):
     """Raises, naming the field, unless ``dyn`` and ``actuation`` fit together (trace-time shapes)."""
