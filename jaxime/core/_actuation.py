@@ -8,7 +8,7 @@ import jax.numpy as jnp
 
 from . import _linalg as la
 from ._pytree import pytree_dataclass, static_field
-from ._validate import as_float_array, check_finite, check_shape, is_concrete
+from ._validate import as_float_array, check_finite, check_nonnegative, check_shape, is_concrete
 
 WEIGHTINGS = ("min-norm", "paper")
 
@@ -45,7 +45,7 @@ class Actuation:
         return self.alignment.shape[-1]
 
     @classmethod
-    def create(cls, alignment, limits=None, *, lower=None, upper=None, names=None, dtype=None):
+    def create(cls, alignment, limits=None, *, lower=None, upper=None, names=None, dtype=None, check=False):
         """A checked actuation.
 
         Args:
@@ -54,6 +54,9 @@ class Actuation:
           lower, upper: ``(M,)`` bounds instead of ``limits`` (e.g. ``lower = 0`` for
             a muscle that only pulls).
           names: optional actuator names.
+          check: inside ``jit``, check the traced bounds too (finite,
+            ``lower <= upper``) through :mod:`jax.experimental.checkify`; concrete
+            values are always checked, and the rank only where concrete.
 
         Raises:
           ValueError: shapes that don't fit, non-finite values, ``lower > upper``,
@@ -70,8 +73,8 @@ class Actuation:
             lim = as_float_array("limits", limits, dtype)
             lim = jnp.broadcast_to(lim, (m,)) if lim.ndim == 0 else lim
             check_shape("limits", lim, (m,))
-            if is_concrete(lim) and np.any(np.asarray(lim) < 0):
-                raise ValueError(f"limits: expected values >= 0, got {np.asarray(lim)}")
+            check_finite("limits", lim, check)
+            check_nonnegative("limits", lim, check)
             lower, upper = -lim, lim
         elif lower is None or upper is None:
             raise ValueError("limits: give limits (symmetric bounds) or both lower and upper")
@@ -83,7 +86,11 @@ class Actuation:
             check_shape("lower", lower, (m,))
             check_shape("upper", upper, (m,))
         for name, x in (("alignment", a), ("lower", lower), ("upper", upper)):
-            check_finite(name, x)
+            check_finite(name, x, check)
+        if check and not (is_concrete(lower) and is_concrete(upper)):
+            from jax.experimental import checkify
+
+            checkify.check(jnp.all(lower <= upper), "lower, upper: expected lower <= upper for every actuator")
         if is_concrete(lower) and is_concrete(upper):
             lo, hi = np.asarray(lower), np.asarray(upper)
             bad = np.nonzero(lo > hi)[0]

@@ -124,11 +124,11 @@ def check_reading(redundancy):
         raise ValueError(f"redundancy: expected one of {READINGS}, got {redundancy!r}")
 
 
-def load_parameter(name, x, dtype):
-    """``inv_mass`` or ``mass`` as an array of ``dtype``, checked ``>= 0`` and finite where concrete."""
+def load_parameter(name, x, dtype, check=False):
+    """``inv_mass`` or ``mass`` as an array of ``dtype``, checked ``>= 0`` and finite (see :mod:`._validate`)."""
     x = as_float_array(name, x, dtype)
-    check_nonnegative(name, x)
-    check_finite(name, x)
+    check_nonnegative(name, x, check)
+    check_finite(name, x, check)
     return x
 
 

@@ -277,7 +277,7 @@ def _ime_jit(dyn, actuation, load, weighting, space, redundancy):
     return propagate_nan(out, nan_inputs(dyn, actuation, load))
 
 
-def extended_ime_from_dynamics(dyn, actuation, inv_mass=0.0, *, weighting="min-norm", redundancy="min-norm"):
+def extended_ime_from_dynamics(dyn, actuation, inv_mass=0.0, *, weighting="min-norm", redundancy="min-norm", check=False):
     """The extended IME in force space from any source of dynamics.
 
     ``tau = Q F + b`` with ``Q = J^T + inv_mass M J^+`` (eqs. 14-15, with eq. 4's
@@ -314,6 +314,10 @@ def extended_ime_from_dynamics(dyn, actuation, inv_mass=0.0, *, weighting="min-n
       inv_mass: ``1 / Mp`` [1/kg], ``>= 0``, broadcasting against ``B``.
       weighting: ``"min-norm"`` (default) or ``"paper"``; see :func:`~jaxime.torque_ellipse`.
       redundancy: ``"min-norm"`` (default) or ``"dynamic"``.
+      check: check traced values too (``inv_mass >= 0``, finite) through
+        :mod:`jax.experimental.checkify` (wrap your jitted function in
+        ``checkify.checkify``); concrete values are always checked. Without it, a
+        traced negative load gives a NaN-free but meaningless result.
 
     Returns:
       An :class:`ExtendedIME` [N] whose batch shape is ``B`` broadcast with ``inv_mass``.
@@ -324,11 +328,11 @@ def extended_ime_from_dynamics(dyn, actuation, inv_mass=0.0, *, weighting="min-n
     check_dynamics(dyn, actuation)
     act_lib.check_weighting(weighting)
     check_reading(redundancy)
-    load = load_parameter("inv_mass", inv_mass, dyn.jacobian.dtype)
+    load = load_parameter("inv_mass", inv_mass, dyn.jacobian.dtype, check)
     return _ime_jit(dyn, actuation, load, weighting, "force", redundancy)
 
 
-def extended_ime_acceleration_from_dynamics(dyn, actuation, mass=0.0, *, weighting="min-norm", redundancy="min-norm"):
+def extended_ime_acceleration_from_dynamics(dyn, actuation, mass=0.0, *, weighting="min-norm", redundancy="min-norm", check=False):
     """The extended IME in acceleration space [m/s^2]: ``mass = 0`` is the dynamic-manipulability ellipsoid.
 
     ``tau = R xdd + b`` with ``R = mass J^T + M J^+``, finite and exact at
@@ -338,7 +342,7 @@ def extended_ime_acceleration_from_dynamics(dyn, actuation, mass=0.0, *, weighti
     is Yoshikawa's ``xdd = J M^-1 (tau - h) + Jd qd``.
 
     Args:
-      dyn, actuation, weighting, redundancy: as :func:`extended_ime_from_dynamics`.
+      dyn, actuation, weighting, redundancy, check: as :func:`extended_ime_from_dynamics`.
       mass: the load ``Mp`` [kg], ``>= 0``, broadcasting against the batch.
 
     Returns:
@@ -347,5 +351,5 @@ def extended_ime_acceleration_from_dynamics(dyn, actuation, mass=0.0, *, weighti
     check_dynamics(dyn, actuation)
     act_lib.check_weighting(weighting)
     check_reading(redundancy)
-    load = load_parameter("mass", mass, dyn.jacobian.dtype)
+    load = load_parameter("mass", mass, dyn.jacobian.dtype, check)
     return _ime_jit(dyn, actuation, load, weighting, "acceleration", redundancy)

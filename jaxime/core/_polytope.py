@@ -186,7 +186,7 @@ def _check_planar(dyn):
         )
 
 
-def force_polytope_from_dynamics(dyn, actuation, inv_mass=0.0, *, redundancy="min-norm"):
+def force_polytope_from_dynamics(dyn, actuation, inv_mass=0.0, *, redundancy="min-norm", check=False):
     """The exact set of end-point forces from any source of dynamics (planar task space).
 
     ``{F : Q F + b in A box(lower, upper)}`` (min-norm reading, the default) or the
@@ -199,6 +199,7 @@ def force_polytope_from_dynamics(dyn, actuation, inv_mass=0.0, *, redundancy="mi
       actuation: an :class:`~jaxime.Actuation` on the ``N`` joints (batch axes allowed).
       inv_mass: ``1 / Mp`` [1/kg], ``>= 0``; 0 is the end point held still.
       redundancy: ``"min-norm"`` (default) or ``"dynamic"``.
+      check: check traced values too; see :func:`~jaxime.extended_ime_from_dynamics`.
 
     Returns:
       A :class:`Polytope` [N]. A square arm and the dynamic reading give ``2M``
@@ -208,11 +209,11 @@ def force_polytope_from_dynamics(dyn, actuation, inv_mass=0.0, *, redundancy="mi
     check_dynamics(dyn, actuation)
     check_reading(redundancy)
     _check_planar(dyn)
-    load = load_parameter("inv_mass", inv_mass, dyn.jacobian.dtype)
+    load = load_parameter("inv_mass", inv_mass, dyn.jacobian.dtype, check)
     return _polytope_jit(dyn, actuation, load, "force", redundancy)
 
 
-def acceleration_polytope_from_dynamics(dyn, actuation, mass=0.0, *, redundancy="min-norm"):
+def acceleration_polytope_from_dynamics(dyn, actuation, mass=0.0, *, redundancy="min-norm", check=False):
     """The exact set of end-point accelerations [m/s^2] under a load of ``mass`` (planar task space).
 
     ``{xdd : R xdd + b in Z}`` with ``R = mass J^T + M J^+`` (min-norm), or the
@@ -220,7 +221,7 @@ def acceleration_polytope_from_dynamics(dyn, actuation, mass=0.0, *, redundancy=
     ``J M^-1 (Z - h) + Jd qd``: what pycapacity calls the acceleration polytope.
 
     Args:
-      dyn, actuation, redundancy: as :func:`force_polytope_from_dynamics`.
+      dyn, actuation, redundancy, check: as :func:`force_polytope_from_dynamics`.
       mass: the load ``Mp`` [kg], ``>= 0``.
 
     Returns:
@@ -229,5 +230,5 @@ def acceleration_polytope_from_dynamics(dyn, actuation, mass=0.0, *, redundancy=
     check_dynamics(dyn, actuation)
     check_reading(redundancy)
     _check_planar(dyn)
-    load = load_parameter("mass", mass, dyn.jacobian.dtype)
+    load = load_parameter("mass", mass, dyn.jacobian.dtype, check)
     return _polytope_jit(dyn, actuation, load, "acceleration", redundancy)

@@ -1,7 +1,11 @@
 """Argument checks that name the argument and say what was expected.
 
-Checks on values run only on concrete arrays, before tracing; inside ``jit``
-the values are abstract and the checks are skipped.
+Checks on values run on concrete arrays, before tracing. Inside ``jit`` the
+values are abstract: the checks are skipped, unless the caller asked for them
+with ``check=True``, which turns each into a :func:`jax.experimental.checkify.check`
+(wrap the jitted function in ``checkify.checkify`` and call ``err.throw()``).
+Without it, traced bad values give NaN-free but meaningless numbers: check
+them at the edge of your own pipeline.
 """
 
 import numpy as np
@@ -55,6 +59,13 @@ def as_float_array(name, x, dtype=None):
         check_float_dtype(name, dtype)
     else:
         check_float_dtype("dtype", dtype)
+    if isinstance(arr, np.ndarray) and arr.size and np.issubdtype(arr.dtype, np.number):
+        big = float(np.max(np.abs(arr[np.isfinite(arr)]), initial=0.0))
+        if big > float(jnp.finfo(dtype).max):
+            raise ValueError(
+                f"{name}: values up to {big:.3g} overflow {jnp.dtype(dtype)} (largest {float(jnp.finfo(dtype).max):.3g}); "
+                "switch JAX's x64 on for float64, or use other units"
+            )
     return jnp.asarray(arr, dtype)
 
 
@@ -67,18 +78,26 @@ def check_shape(name, x, expected):
         raise ValueError(f"{name}: expected shape {want}, got {tuple(shape)}")
 
 
-def check_finite(name, x):
-    if is_concrete(x) and not bool(np.all(np.isfinite(np.asarray(x)))):
-        raise ValueError(f"{name}: expected finite values, got {np.asarray(x)}")
-
-
-def check_positive(name, x):
-    if is_concrete(x) and not bool(np.all(np.asarray(x) > 0)):
-        raise ValueError(f"{name}: expected positive values, got {np.asarray(x)}")
-
-
-def check_nonnegative(name, x):
+def _check_values(name, x, ok, message, check):
+    """Raises ``ValueError(f"{name}: {message}")`` where ``ok`` fails: now if concrete, through checkify if ``check``."""
     if is_concrete(x):
         a = np.asarray(x)
-        if np.any(np.isnan(a)) or np.any(a < 0):
-            raise ValueError(f"{name}: expected values >= 0, got {a if a.size <= 8 else 'an array with min ' + str(np.nanmin(a))}")
+        if not bool(np.all(np.asarray(ok(a)))):
+            shown = a if a.size <= 8 else f"an array of {a.size} values, min {np.nanmin(a):.6g}, max {np.nanmax(a):.6g}"
+            raise ValueError(f"{name}: {message}, got {shown}")
+    elif check:
+        from jax.experimental import checkify
+
+        checkify.check(jnp.all(ok(x)), f"{name}: {message}")
+
+
+def check_finite(name, x, check=False):
+    _check_values(name, x, lambda a: np.isfinite(a) if isinstance(a, np.ndarray) else jnp.isfinite(a), "expected finite values", check)
+
+
+def check_positive(name, x, check=False):
+    _check_values(name, x, lambda a: a > 0, "expected positive values", check)
+
+
+def check_nonnegative(name, x, check=False):
+    _check_values(name, x, lambda a: a >= 0, "expected values >= 0", check)

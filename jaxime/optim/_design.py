@@ -71,12 +71,6 @@ def region_points(bounds, resolution):
     return np.stack(np.meshgrid(xs, ys, indexing="xy"), -1).reshape(-1, 2)
 
 
-def _with_lengths(arm, lengths):
-    """The arm with new link lengths, as uniform rods of its own masses."""
-    com = lengths / 2
-    return arm.replace(lengths=lengths, com=com, inertia=arm.masses * lengths**2 / 12)
-
-
 def _region_postures(arm, points, elbow):
     if arm.n_links != 2:
         raise ValueError(f"points: a Cartesian region needs a 2-link arm (one posture per point and elbow), got {arm.n_links} links; give postures")
@@ -150,7 +144,7 @@ def _design(arm, alignment, region, elbow, budget, total_length, inv_mass, lr, l
     l_min = 0.1 * total_length / n
 
     def evaluate(x, lengths, temperature):
-        a = _with_lengths(arm, lengths) if with_lengths else arm
+        a = arm.with_lengths(lengths) if with_lengths else arm
         if from_points:
             q, gap = _region_postures(a, region, elbow)
             penalty = jnp.mean(gap) / total_length
@@ -167,7 +161,7 @@ def _design(arm, alignment, region, elbow, budget, total_length, inv_mass, lr, l
     grad = jax.value_and_grad(evaluate, argnums=(0, 1), has_aux=True)
     x0 = jnp.full((m,), budget / m, dtype)
     l0 = arm.lengths
-    w0 = posture_objective(_with_lengths(arm, l0) if with_lengths else arm, Actuation(alignment, -x0, x0), _region_postures(arm, region, elbow)[0] if from_points else region, index, inv_mass=inv_mass)
+    w0 = posture_objective(arm.with_lengths(l0) if with_lengths else arm, Actuation(alignment, -x0, x0), _region_postures(arm, region, elbow)[0] if from_points else region, index, inv_mass=inv_mass)
     t0 = 0.1 * jnp.mean(w0)
     opt_x = optax.adam(optax.cosine_decay_schedule(lr, steps, alpha=1e-3))
     opt_l = optax.adam(optax.cosine_decay_schedule(lr_len, steps, alpha=1e-3))

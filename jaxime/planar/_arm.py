@@ -5,7 +5,7 @@ import numpy as np
 import jax.numpy as jnp
 
 from ..core import Dynamics
-from ..core.internal import as_float_array, check_finite, check_positive, check_shape, pytree_dataclass
+from ..core.internal import as_float_array, check_finite, check_positive, check_shape, is_concrete, pytree_dataclass
 
 
 @pytree_dataclass
@@ -20,6 +20,8 @@ class PlanarArm:
     for the paper's horizontal one.
 
     Build one with :meth:`PlanarArm.create` (which checks its input), or a preset.
+    ``replace`` changes only the fields it is given: to change the link lengths
+    and scale the links with them, use :meth:`with_lengths`.
     """
 
     lengths: jnp.ndarray
@@ -33,8 +35,13 @@ class PlanarArm:
         return self.lengths.shape[-1]
 
     @classmethod
-    def create(cls, lengths, masses=None, com=None, inertia=None, gravity=(0.0, 0.0), dtype=None):
+    def create(cls, lengths, masses=None, com=None, inertia=None, gravity=(0.0, 0.0), dtype=None, *, check=False):
         """A checked arm; unset parameters default to uniform thin rods of 1 kg.
+
+        Differentiable and jit-safe: inside ``jit`` (a design loop over lengths,
+        say) the shapes are checked at trace time and the values only with
+        ``check=True`` (through :mod:`jax.experimental.checkify`; wrap the
+        jitted function in ``checkify.checkify``).
 
         Args:
           lengths: ``(N,)`` link lengths [m], positive.
@@ -46,6 +53,12 @@ class PlanarArm:
           gravity: ``(2,)`` gravity acceleration in the plane [m/s^2].
           dtype: float dtype of the arrays (default: that of ``lengths`` if it is a
             float array, else JAX's default float).
+          check: check traced values too (positive lengths, masses and inertias).
+
+        Example:
+          >>> arm = jaxime.PlanarArm.create([0.4, 0.35, 0.25], masses=[1.0, 0.8, 0.5], gravity=(0.0, -9.81))
+          >>> arm.n_links
+          3
         """
         lengths = as_float_array("lengths", lengths, dtype)
         dtype = lengths.dtype
@@ -53,19 +66,45 @@ class PlanarArm:
         n = lengths.shape[0]
         if n < 1:
             raise ValueError("lengths: expected at least one link, got an empty array")
+        check_finite("lengths", lengths, check)
+        check_positive("lengths", lengths, check)
         masses = jnp.ones(n, dtype) if masses is None else as_float_array("masses", masses, dtype)
+        check_shape("masses", masses, (n,))
         com = lengths / 2 if com is None else as_float_array("com", com, dtype)
-        inertia = masses * lengths**2 / 12 if inertia is None else as_float_array("inertia", inertia, dtype)
+        check_shape("com", com, (n,))
+        if inertia is None:
+            inertia = masses * lengths**2 / 12
+            if is_concrete(inertia) and not np.all(np.isfinite(np.asarray(inertia))):
+                raise ValueError(
+                    f"lengths, masses: the thin-rod inertia m l^2 / 12 overflows {dtype} (lengths up to {float(np.max(np.asarray(lengths))):.3g} m); "
+                    "give lengths and masses whose products the dtype can hold, or inertia="
+                )
+        else:
+            inertia = as_float_array("inertia", inertia, dtype)
+        check_shape("inertia", inertia, (n,))
         gravity = as_float_array("gravity", gravity, dtype)
-        for name, x in (("masses", masses), ("com", com), ("inertia", inertia)):
-            check_shape(name, x, (n,))
         check_shape("gravity", gravity, (2,))
-        for name, x in (("lengths", lengths), ("masses", masses), ("com", com), ("inertia", inertia), ("gravity", gravity)):
-            check_finite(name, x)
-        check_positive("lengths", lengths)
-        check_positive("masses", masses)
-        check_positive("inertia", inertia)
+        for name, x in (("masses", masses), ("com", com), ("inertia", inertia), ("gravity", gravity)):
+            check_finite(name, x, check)
+        check_positive("masses", masses, check)
+        check_positive("inertia", inertia, check)
         return cls(lengths, masses, com, inertia, gravity)
+
+    def with_lengths(self, lengths):
+        """The same arm with new link lengths, each link scaled as a similar body.
+
+        ``replace(lengths=...)`` changes the lengths alone and keeps the old
+        centres of mass and inertias; this scales them too: ``com`` in proportion
+        and the inertia with the square of the ratio (so thin rods stay thin rods).
+        Masses and gravity are kept. Differentiable in ``lengths``.
+
+        Args:
+          lengths: ``(N,)`` new link lengths [m].
+        """
+        lengths = as_float_array("lengths", lengths, self.lengths.dtype)
+        check_shape("lengths", lengths, (self.n_links,))
+        ratio = lengths / self.lengths
+        return self.replace(lengths=lengths, com=self.com * ratio, inertia=self.inertia * ratio**2)
 
     @classmethod
     def paper_simulation(cls, gravity=(0.0, 0.0), dtype=None):

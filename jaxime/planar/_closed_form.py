@@ -210,14 +210,14 @@ def _planar2_jit(arm, actuation, q, beta, weighting):
     return propagate_nan(out, bad)
 
 
-def _check(arm, actuation, q, inv_mass):
+def _check(arm, actuation, q, inv_mass, check):
     check_arm(arm, actuation)
     if arm.n_links != 2:
         raise ValueError(f"arm: the closed form is for 2 links, got {arm.n_links}; use jaxime.extended_ime")
-    return joint_array("q", q, arm), load_parameter("inv_mass", inv_mass, arm.lengths.dtype)
+    return joint_array("q", q, arm, check), load_parameter("inv_mass", inv_mass, arm.lengths.dtype, check)
 
 
-def planar2_indices(arm, actuation, q, inv_mass=0.0, *, weighting="min-norm"):
+def planar2_indices(arm, actuation, q, inv_mass=0.0, *, weighting="min-norm", check=False):
     """The extended IME's indices and the exact polygon's inradius of a 2-link arm, in closed form.
 
     The same numbers as :func:`~jaxime.extended_ime` (``w_v``, ``w_m``, ``w_r``,
@@ -240,6 +240,7 @@ def planar2_indices(arm, actuation, q, inv_mass=0.0, *, weighting="min-norm"):
       q: ``(..., 2)`` joint angles [rad].
       inv_mass: ``1 / Mp`` [1/kg], ``>= 0``, broadcasting with the batch of ``q``.
       weighting: ``"min-norm"`` (default) or ``"paper"``; see :func:`~jaxime.torque_ellipse`.
+      check: check traced values too; see :func:`~jaxime.extended_ime`.
 
     Returns:
       A :class:`Planar2Indices` of the batch shape of ``q[..., 0]`` broadcast with ``inv_mass``.
@@ -250,5 +251,5 @@ def planar2_indices(arm, actuation, q, inv_mass=0.0, *, weighting="min-norm"):
       >>> jaxime.planar2_indices(arm, act, q, inv_mass=2.0).w_m.shape  # (n1, n2)
     """
     check_weighting(weighting)
-    q, beta = _check(arm, actuation, q, inv_mass)
+    q, beta = _check(arm, actuation, q, inv_mass, check)
     return _planar2_jit(arm, actuation, q, beta, weighting)

@@ -25,22 +25,22 @@ def check_arm(arm, actuation=None):
         raise ValueError(f"actuation: drives {actuation.n_joints} joints, the arm has {arm.n_links} links")
 
 
-def joint_array(name, x, arm):
-    """``x`` as an ``(..., N)`` array of the arm's dtype, checked finite where concrete."""
+def joint_array(name, x, arm, check=False):
+    """``x`` as an ``(..., N)`` array of the arm's dtype, checked finite (see ``check`` of :func:`extended_ime`)."""
     x = as_float_array(name, x, arm.lengths.dtype)
     n = arm.n_links
     if x.ndim < 1 or x.shape[-1] != n:
         raise ValueError(f"{name}: expected shape (..., {n}) for a {n}-link arm, got {tuple(x.shape)}")
-    check_finite(name, x)
+    check_finite(name, x, check)
     return x
 
 
-def arm_dynamics(arm, actuation, q, qd=None):
+def arm_dynamics(arm, actuation, q, qd=None, check=False):
     """:func:`~jaxime.dynamics` after checking the arguments of an arm-level measure."""
     check_arm(arm, actuation)
-    q = joint_array("q", q, arm)
+    q = joint_array("q", q, arm, check)
     if qd is not None:
-        qd = joint_array("qd", qd, arm)
+        qd = joint_array("qd", qd, arm, check)
         try:
             np.broadcast_shapes(q.shape, qd.shape)
         except ValueError:
@@ -55,7 +55,7 @@ def arm_dynamics(arm, actuation, q, qd=None):
     return dyn
 
 
-def extended_ime(arm, actuation, q, qd=None, inv_mass=0.0, *, weighting="min-norm", redundancy="min-norm"):
+def extended_ime(arm, actuation, q, qd=None, inv_mass=0.0, *, weighting="min-norm", redundancy="min-norm", check=False):
     """The extended IME of a planar arm, in force space, over any batch of postures.
 
     See :func:`~jaxime.extended_ime_from_dynamics` for the conventions, the load
@@ -70,6 +70,8 @@ def extended_ime(arm, actuation, q, qd=None, inv_mass=0.0, *, weighting="min-nor
         still (the manipulating-force ellipsoid). Broadcasts with the batch of ``q``.
       weighting: ``"min-norm"`` (default, ``P = (A L)^+``) or ``"paper"`` (eq. 12).
       redundancy: ``"min-norm"`` (default) or ``"dynamic"`` (arms with ``N > 2``).
+      check: check traced values too (finite postures, ``inv_mass >= 0``) through
+        :mod:`jax.experimental.checkify`; concrete values are always checked.
 
     Returns:
       An :class:`~jaxime.ExtendedIME` [N].
@@ -83,20 +85,20 @@ def extended_ime(arm, actuation, q, qd=None, inv_mass=0.0, *, weighting="min-nor
       >>> ime.w_m.shape
       (2, 64, 64)
     """
-    dyn = arm_dynamics(arm, actuation, q, qd)
-    return extended_ime_from_dynamics(dyn, actuation, inv_mass, weighting=weighting, redundancy=redundancy)
+    dyn = arm_dynamics(arm, actuation, q, qd, check)
+    return extended_ime_from_dynamics(dyn, actuation, inv_mass, weighting=weighting, redundancy=redundancy, check=check)
 
 
-def extended_ime_acceleration(arm, actuation, q, qd=None, mass=0.0, *, weighting="min-norm", redundancy="min-norm"):
+def extended_ime_acceleration(arm, actuation, q, qd=None, mass=0.0, *, weighting="min-norm", redundancy="min-norm", check=False):
     """The extended IME of a planar arm in acceleration space [m/s^2]; ``mass = 0`` is the DME.
 
     Arguments as :func:`extended_ime`, with the load ``mass`` [kg] (``>= 0``) in place of ``inv_mass``.
     """
-    dyn = arm_dynamics(arm, actuation, q, qd)
-    return extended_ime_acceleration_from_dynamics(dyn, actuation, mass, weighting=weighting, redundancy=redundancy)
+    dyn = arm_dynamics(arm, actuation, q, qd, check)
+    return extended_ime_acceleration_from_dynamics(dyn, actuation, mass, weighting=weighting, redundancy=redundancy, check=check)
 
 
-def force_polytope(arm, actuation, q, qd=None, inv_mass=0.0, *, redundancy="min-norm"):
+def force_polytope(arm, actuation, q, qd=None, inv_mass=0.0, *, redundancy="min-norm", check=False):
     """The exact set of end-point forces of a planar arm over any batch of postures.
 
     ``{F : Q F + b in A box(lower, upper)}`` (or its dynamic reading); arguments
@@ -108,14 +110,14 @@ def force_polytope(arm, actuation, q, qd=None, inv_mass=0.0, *, redundancy="min-
       >>> poly.vertices.shape, poly.inradius.shape
       ((6, 2), ())
     """
-    dyn = arm_dynamics(arm, actuation, q, qd)
-    return force_polytope_from_dynamics(dyn, actuation, inv_mass, redundancy=redundancy)
+    dyn = arm_dynamics(arm, actuation, q, qd, check)
+    return force_polytope_from_dynamics(dyn, actuation, inv_mass, redundancy=redundancy, check=check)
 
 
-def acceleration_polytope(arm, actuation, q, qd=None, mass=0.0, *, redundancy="min-norm"):
+def acceleration_polytope(arm, actuation, q, qd=None, mass=0.0, *, redundancy="min-norm", check=False):
     """The exact set of end-point accelerations [m/s^2] of a planar arm carrying ``mass`` [kg].
 
     Arguments as :func:`extended_ime_acceleration`.
     """
-    dyn = arm_dynamics(arm, actuation, q, qd)
-    return acceleration_polytope_from_dynamics(dyn, actuation, mass, redundancy=redundancy)
+    dyn = arm_dynamics(arm, actuation, q, qd, check)
+    return acceleration_polytope_from_dynamics(dyn, actuation, mass, redundancy=redundancy, check=check)
