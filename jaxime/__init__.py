@@ -43,10 +43,12 @@ _FRONT = {
     "extended_ime_acceleration": "planar",
     "force_polytope": "planar",
     "planar2_indices": "planar",
+    "enable_compilation_cache": "_cache",
 }
 _SUBPACKAGES = ("core", "planar", "models", "sim", "optim", "figures", "cli")
 
 if typing.TYPE_CHECKING:  # for static tools: the same names, imported eagerly
+    from ._cache import enable_compilation_cache as enable_compilation_cache
     from .core import Actuation as Actuation
     from .core import Dynamics as Dynamics
     from .core import ExtendedIME as ExtendedIME
@@ -100,6 +102,7 @@ __all__ = [
     "compensation_factor",
     "dynamics",
     "ellipse_support",
+    "enable_compilation_cache",
     "extended_ime",
     "extended_ime_acceleration",
     "extended_ime_acceleration_from_dynamics",

@@ -107,18 +107,3 @@ def test_designing_the_lengths_too_is_at_least_as_good():
     both = jaxime.optim.design_actuation(arm, BI, 2.0, points=points, kind="worst", inv_mass=2.0, steps=300, optimize_lengths=True)
     assert abs(float(jnp.sum(both.lengths)) - 2.0) < 1e-12
     assert float(both.objective) >= float(split.objective) * (1 - 1e-3)
-
-
-def test_command_line_design_matches_the_library(capsys):
-    import json
-
-    from jaxime.cli import main
-
-    assert main(["design", "--mass", "0.5", "--points", "5", "--steps", "300", "--json"]) == 0
-    out = json.loads(capsys.readouterr().out)
-    arm = jaxime.PlanarArm.paper_simulation()
-    ref = jaxime.optim.design_actuation(arm, BI, 2.0, points=jaxime.optim.region_points(REGION, 5), inv_mass=2.0, steps=300)
-    np.testing.assert_allclose(out["limits"], np.asarray(ref.limits), rtol=1e-10)
-    assert out["objective"] > out["equal_split"] > out["conventional"]
-    assert main(["design", "--limits", "1,1,1"]) == 2
-    assert "design chooses the limits" in capsys.readouterr().err

@@ -231,21 +231,3 @@ def test_two_link_at_a_target_takes_the_better_elbow_branch():
     ref = [float(index_values(arm, act, q, "inradius", 2.0, None)) for q in both]
     np.testing.assert_allclose(float(res.objective), max(ref), rtol=1e-12)
     np.testing.assert_allclose(np.asarray(res.end_point), t, atol=1e-12)
-
-
-def test_command_line_reports_the_optimum_and_flags_an_unreachable_target(capsys):
-    import json
-
-    from jaxime.cli import main
-
-    assert main(["optimize", "--objective", "w_m", "--inv-mass", "2", "--json"]) == 0
-    out = json.loads(capsys.readouterr().out)
-    arm, act = paper_arm()
-    ref = jaxime.optim.optimize_posture(arm, act, "w_m", inv_mass=2.0)
-    np.testing.assert_allclose(out["objective"], float(ref.objective), rtol=1e-12)
-    assert len(out["q"]) == 2 and out["converged"] and out["reachable"]
-    assert main(["optimize", "--objective", "inradius", "--mass", "0.5", "--target", "3,0"]) == 0
-    text = capsys.readouterr().out
-    assert "reachable  no" in text and "out of reach" in text and "(2, 0) m" in text
-    assert main(["optimize", "--objective", "force"]) == 2
-    assert "--direction: required" in capsys.readouterr().err

@@ -1,120 +1,238 @@
-"""What the subcommands share: the user-facing error, number parsing, the arm and load options, JSON output."""
+"""What every subcommand shares: the user-facing error, numbers with ranges, output checks, JSON.
 
+Nothing here imports JAX or jaxime's numerics: arguments are checked before any
+heavy import, so a wrong option costs milliseconds, not a compilation.
+"""
+
+import argparse
+import json
 import math
-
-import numpy as np
-
-ARMS = ("paper-sim", "paper-exp")
-ACTUATIONS = ("conventional", "biarticular")
+import os
+import re
+import tempfile
 
 
 class CommandError(Exception):
     """A user-facing error: printed as one line, exit status 2."""
 
 
-def parse_floats(name, text, count=None):
-    """``"1,2.5,3"`` -> list of floats; ``count`` checks the length."""
+def show(text, limit=40):
+    """``repr(text)``, cut to ``limit`` characters: an echoed value stays short."""
+    text = str(text)
+    if len(text) > limit:
+        return repr(text[:limit]) + f"... ({len(text)} characters)"
+    return repr(text)
+
+
+def option_name(dest):
+    """``"inv_mass"`` -> ``"--inv-mass"``: every option is spelled as its destination."""
+    return "--" + dest.replace("_", "-")
+
+
+# ---------------------------------------------------------------- argv and parser
+
+
+#: A token that starts like a negative number: ``-0.5``, ``-.5``, ``-1e3,2``, ``-inf``.
+_NEGATIVE = re.compile(r"^-(\d|\.\d|inf|nan)", re.IGNORECASE)
+
+
+def join_negative_values(argv):
+    """``["--q", "-0.5,1"]`` -> ``["--q=-0.5,1"]``, so that argparse reads negative values as values.
+
+    argparse takes any token that starts with ``-`` and is not a plain number
+    for an option; a comma-separated list such as ``-0.5,1.0`` is such a token.
+    """
+    out = []
+    for tok in argv:
+        prev = out[-1] if out else ""
+        if _NEGATIVE.match(tok) and prev.startswith("--") and "=" not in prev:
+            out[-1] = f"{prev}={tok}"
+        else:
+            out.append(tok)
+    return out
+
+
+class Parser(argparse.ArgumentParser):
+    """argparse with one-line errors: the message, then where the options are listed."""
+
+    def __init__(self, *args, **kwargs):
+        kwargs.setdefault("allow_abbrev", False)
+        super().__init__(*args, **kwargs)
+
+    def error(self, message):
+        message = re.sub(r"argument (--[\w-]+)(/--[\w-]+)*:", r"\1:", message)
+        if len(message) > 300:
+            message = message[:300] + "..."
+        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+
+def int_type(low, high, what="a whole number"):
+    """An argparse ``type``: a whole number in ``[low, high]``, named in the error."""
+
+    def parse(text):
+        try:
+            value = int(str(text).strip())
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected {what} from {low} to {high}, got {show(text)}") from None
+        if not low <= value <= high:
+            raise argparse.ArgumentTypeError(f"expected {what} from {low} to {high}, got {show(text)}")
+        return value
+
+    return parse
+
+
+def float_type(low, high, what="a number", zero=False):
+    """An argparse ``type``: a finite number in ``[low, high]`` (or exactly 0 with ``zero``)."""
+
+    def parse(text):
+        value = _float(text)
+        ok = value is not None and (low <= value <= high or (zero and value == 0))
+        if not ok:
+            span = f"0 or {low:g} to {high:g}" if zero else f"{low:g} to {high:g}"
+            raise argparse.ArgumentTypeError(f"expected {what} from {span}, got {show(text)}")
+        return value
+
+    return parse
+
+
+def _float(text):
     try:
-        values = [float(v) for v in str(text).replace(" ", "").split(",") if v != ""]
+        value = float(str(text).strip())
     except ValueError:
-        raise CommandError(f"{name}: expected comma-separated numbers, got {text!r}") from None
+        return None
+    return value if math.isfinite(value) else None
+
+
+def reject_empty(args):
+    """An empty value (``--mjcf ""``, what an unset shell variable gives) is an error, never "absent"."""
+    for dest, value in vars(args).items():
+        if isinstance(value, str) and not value.strip() and not dest.startswith("_"):
+            raise CommandError(
+                f"{option_name(dest)}: empty value (an unset shell variable?); give a value or leave the option out"
+            )
+
+
+def reject(args, dests, why):
+    """Raises if any option of ``dests`` was given: it does not apply, and ``why`` says so."""
+    for dest in dests:
+        value = getattr(args, dest, None)
+        if value is not None and value is not False:
+            raise CommandError(f"{option_name(dest)}: {why}")
+
+
+# ---------------------------------------------------------------- numbers
+
+
+def parse_floats(option, text, count=None, *, low=-math.inf, high=math.inf, what="numbers", positive=False):
+    """``"1,-2.5,3"`` -> list of floats, each finite and in ``[low, high]``; ``count`` checks the length."""
+    items = str(text).replace(" ", "").split(",")
+    values = []
+    for item in items:
+        value = _float(item)
+        if item == "" or value is None:
+            raise CommandError(f"{option}: expected comma-separated finite {what}, got {show(text)}")
+        values.append(value)
     if count is not None and len(values) != count:
-        raise CommandError(f"{name}: expected {count} comma-separated numbers, got {len(values)} ({text!r})")
-    if not all(math.isfinite(v) for v in values):
-        raise CommandError(f"{name}: expected finite numbers, got {text!r}")
+        raise CommandError(f"{option}: expected {count} comma-separated {what}, got {len(values)} ({show(text)})")
+    for v in values:
+        if not low <= v <= high or (positive and v <= 0):
+            span = f"above 0 up to {high:g}" if positive and low <= 0 else f"from {low:g} to {high:g}"
+            raise CommandError(f"{option}: expected {what} {span}, got {v:g}")
     return values
 
 
-def parse_matrix(name, text):
-    """``"1,0,1;0,1,1"`` -> rows of floats (rows are joints)."""
-    rows = [parse_floats(name, r) for r in str(text).split(";") if r.strip()]
-    if not rows or len({len(r) for r in rows}) != 1:
-        raise CommandError(f"{name}: expected rows of equal length separated by ';', got {text!r}")
+def parse_rows(option, text, *, low=-math.inf, high=math.inf, what="numbers"):
+    """``"1,0,1;0,1,1"`` -> rows of floats of equal length (rows separated by ``;``)."""
+    rows = [parse_floats(option, r, low=low, high=high, what=what) for r in str(text).split(";")]
+    if len({len(r) for r in rows}) != 1:
+        raise CommandError(f"{option}: expected rows of equal length separated by ';', got {show(text)}")
     return rows
 
 
-def add_arm_arguments(parser):
-    """Options that choose a planar arm and its actuation (shared by several subcommands)."""
-    g = parser.add_argument_group("arm and actuation")
-    g.add_argument("--arm", choices=ARMS, default="paper-sim", help="preset arm: the paper's simulation arm (Table I) or experimental arm (Table IV)")
-    g.add_argument("--lengths", metavar="L1,L2,...", help="custom arm: link lengths [m] (uniform thin rods unless --masses)")
-    g.add_argument("--masses", metavar="M1,M2,...", help="custom arm: link masses [kg] (default 1 each)")
-    g.add_argument("--gravity", metavar="GX,GY", help="gravity acceleration in the arm's plane [m/s^2] (default 0,0: horizontal plane)")
-    g.add_argument("--actuation", choices=ACTUATIONS, default="biarticular", help="preset actuation: one motor per joint, or two mono-articular and one bi-articular")
-    g.add_argument("--alignment", metavar='"a11,a12,...;a21,..."', help="custom alignment matrix, rows = joints, columns = actuators")
-    g.add_argument("--limits", metavar="T1,T2[,T3...]", help="symmetric actuator bounds |tau_i| <= T_i [N m] (default: the paper's)")
-    g.add_argument("--lower", metavar="LO1,...", help="lower actuator bounds [N m] (with --upper, instead of --limits)")
-    g.add_argument("--upper", metavar="HI1,...", help="upper actuator bounds [N m]")
+# ---------------------------------------------------------------- outputs
 
 
-def arm_from_args(args):
-    """``(arm, actuation)`` from the options of :func:`add_arm_arguments`."""
-    import jaxime
+def check_writable_folder(option, path):
+    """Creates folder ``path`` if needed and checks that a file can be written there, before any work."""
+    try:
+        os.makedirs(path, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(prefix=".jaxime-write-test-", dir=path)
+        os.close(fd)
+        os.remove(tmp)
+    except OSError as e:
+        raise CommandError(f"{option}: cannot write to folder {show(path, 80)} ({e.strerror or e})") from None
 
-    gravity = parse_floats("--gravity", args.gravity, 2) if args.gravity else (0.0, 0.0)
-    if args.lengths:
-        lengths = parse_floats("--lengths", args.lengths)
-        masses = parse_floats("--masses", args.masses, len(lengths)) if args.masses else None
-        arm = jaxime.PlanarArm.create(np.array(lengths), None if masses is None else np.array(masses), gravity=np.array(gravity))
-    else:
-        if args.masses:
-            raise CommandError("--masses: goes with --lengths (a custom arm)")
-        arm = (jaxime.PlanarArm.paper_simulation if args.arm == "paper-sim" else jaxime.PlanarArm.paper_experiment)(gravity=np.array(gravity))
-    n = arm.n_links
-    if args.alignment:
-        alignment = np.array(parse_matrix("--alignment", args.alignment))
-    elif args.actuation == "conventional":
-        alignment = np.eye(n)
-    else:
-        if n != 2:
-            raise CommandError(f"--actuation biarticular: defined for 2 joints, the arm has {n}; give --alignment")
-        alignment = np.array([[1.0, 0.0, 1.0], [0.0, 1.0, 1.0]])
-    if alignment.shape[0] != n:
-        raise CommandError(f"--alignment: expected {n} rows (one per joint), got {alignment.shape[0]}")
-    m = alignment.shape[1]
-    if args.lower or args.upper:
-        if args.limits:
-            raise CommandError("--limits: give either --limits or --lower/--upper")
-        if not (args.lower and args.upper):
-            raise CommandError("--lower, --upper: give both")
-        lower = np.array(parse_floats("--lower", args.lower, m))
-        upper = np.array(parse_floats("--upper", args.upper, m))
-        return arm, jaxime.Actuation.create(alignment, lower=lower, upper=upper)
-    if args.limits:
-        limits = np.array(parse_floats("--limits", args.limits, m))
-    elif args.alignment:
-        raise CommandError("--limits: required with --alignment (or give --lower and --upper)")
-    elif args.arm == "paper-exp" and not args.lengths:
-        limits = np.full(m, 0.3) if args.actuation == "conventional" else np.full(m, 0.2)
-    else:
-        limits = np.ones(m) if args.actuation == "conventional" else np.full(m, 2 / 3)
-    return arm, jaxime.Actuation.create(alignment, limits)
+
+def check_writable_file(option, path, suffix=None):
+    """Checks that file ``path`` can be written (its folder exists and takes files), before any work."""
+    if suffix and not path.lower().endswith(suffix):
+        raise CommandError(f"{option}: expected a {suffix} file name, got {show(path, 80)}")
+    if os.path.isdir(path):
+        raise CommandError(f"{option}: {show(path, 80)} is a folder; give a file name")
+    folder = os.path.dirname(os.path.abspath(path))
+    if not os.path.isdir(folder):
+        raise CommandError(f"{option}: the folder {show(folder, 80)} does not exist")
+    try:
+        fd, tmp = tempfile.mkstemp(prefix=".jaxime-write-test-", dir=folder)
+        os.close(fd)
+        os.remove(tmp)
+    except OSError as e:
+        raise CommandError(f"{option}: cannot write to {show(path, 80)} ({e.strerror or e})") from None
+    if os.path.exists(path) and not os.access(path, os.W_OK):
+        raise CommandError(f"{option}: {show(path, 80)} exists and is not writable")
+
+
+def apply_umask(path):
+    """Gives a file the mode the user's umask asks for (``0666 & ~umask``)."""
+    mask = os.umask(0)
+    os.umask(mask)
+    os.chmod(path, 0o666 & ~mask)
+
+
+# ---------------------------------------------------------------- results
 
 
 def jsonable(x):
-    a = np.asarray(x, dtype=float)
-    if a.ndim == 0:
-        v = float(a)
-        return v if math.isfinite(v) else ("inf" if v > 0 else "-inf") if math.isinf(v) else None
-    return [jsonable(v) for v in a]
+    """Arrays and numbers as JSON-ready Python values: floats (``inf`` stays a float), ints, bools, lists."""
+    import numpy as np
+
+    if isinstance(x, dict):
+        return {str(k): jsonable(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [jsonable(v) for v in x]
+    a = np.asarray(x)
+    if a.ndim:
+        return [jsonable(v) for v in a]
+    if a.dtype == bool:
+        return bool(a)
+    if np.issubdtype(a.dtype, np.integer):
+        return int(a)
+    if np.issubdtype(a.dtype, np.floating):
+        return float(a)
+    return a.item()
 
 
-def load_from_args(args):
-    if args.mass is not None:
-        if not (args.mass >= 0) or not math.isfinite(args.mass):
-            raise CommandError(f"--mass: expected a finite load mass >= 0 [kg], got {args.mass}")
-        if args.mass == 0:
-            raise CommandError("--mass: a zero load takes no force; use the acceleration-space measure (library: jaxime.extended_ime_acceleration)")
-        return 1.0 / args.mass
-    if args.inv_mass is not None:
-        if not (args.inv_mass >= 0) or not math.isfinite(args.inv_mass):
-            raise CommandError(f"--inv-mass: expected a finite value >= 0 [1/kg], got {args.inv_mass}")
-        return args.inv_mass
-    return 0.0
+def dumps(obj):
+    """One JSON object; infinities and NaN as Python's json writes them: ``Infinity``, ``-Infinity``, ``NaN``."""
+    return json.dumps(jsonable(obj), allow_nan=True)
 
 
-def ime_json(ime):
-    """The fields of an :class:`~jaxime.ExtendedIME` at one posture, JSON-ready (inf as a string)."""
-    return {k: jsonable(getattr(ime, k)) for k in ("c_omp", "matrix", "center", "bias", "sigma", "w_v", "w_m", "w_r")}
+#: The library's argument names, as the command line spells them.
+_CLI_WORDS = (
+    (r"\bwith joints=", "with --joints"),
+    (r"\bjoints=", "--joints"),
+    (r"^site, body:", "--site, --body:"),
+    (r"^(q|qd|point|axes|frame|joints|site|body|lengths|masses|gravity|limits|lower|upper|alignment|seed):", r"--\1:"),
+    (r"^inv_mass:", "--inv-mass:"),
+    (r"^mass:", "--mass:"),
+    (r"^mjcf:", "--model:"),
+    (r"^load_mass:", "--load-mass:"),
+)
 
 
+def cli_words(message):
+    """A library error in the command line's words (``--joints``, not ``joints=``), on one line."""
+    text = " ".join(str(message).split())
+    for pattern, repl in _CLI_WORDS:
+        text = re.sub(pattern, repl, text)
+    return text if len(text) <= 600 else text[:600] + "..."
