@@ -1,6 +1,11 @@
 """The measures of :mod:`jaxime.core` for a :class:`~jaxime.PlanarArm`, over any batch of postures."""
 
+import functools
+
 import numpy as np
+
+import jax
+import jax.numpy as jnp
 
 from ..core import (
     Actuation,
@@ -9,7 +14,7 @@ from ..core import (
     extended_ime_from_dynamics,
     force_polytope_from_dynamics,
 )
-from ..core.internal import as_float_array, check_finite, is_concrete
+from ..core.internal import as_float_array, check_finite, is_concrete, load_parameter
 from ._arm import PlanarArm, dynamics
 
 
@@ -35,8 +40,21 @@ def joint_array(name, x, arm, check=False):
     return x
 
 
-def arm_dynamics(arm, actuation, q, qd=None, check=False):
-    """:func:`~jaxime.dynamics` after checking the arguments of an arm-level measure."""
+def _check_velocities(arm, qd):
+    """Refuses concrete velocities whose torques ``m l^2 qd^2`` would overflow the dtype."""
+    if qd is None or not is_concrete(qd):
+        return
+    big = float(np.max(np.abs(np.asarray(qd)), initial=0.0))
+    scale = float(np.max(np.asarray(arm.masses) * np.asarray(arm.lengths) ** 2)) * arm.n_links**2
+    if np.log(max(big, 1e-300)) * 2 + np.log(max(scale, 1e-300)) > np.log(float(jnp.finfo(qd.dtype).max) / 16):
+        raise ValueError(
+            f"qd: the arm's velocity torques overflow {qd.dtype} at these velocities (|qd| up to {big:.3g} rad/s); "
+            "give velocities whose squares the dtype can hold"
+        )
+
+
+def checked_postures(arm, actuation, q, qd=None, check=False):
+    """``(q, qd)`` after checking the arguments of an arm-level measure."""
     check_arm(arm, actuation)
     q = joint_array("q", q, arm, check)
     if qd is not None:
@@ -45,14 +63,29 @@ def arm_dynamics(arm, actuation, q, qd=None, check=False):
             np.broadcast_shapes(q.shape, qd.shape)
         except ValueError:
             raise ValueError(f"qd: shape {tuple(qd.shape)} does not broadcast against q's {tuple(q.shape)}") from None
-    dyn = dynamics(arm, q, qd)
-    if qd is not None and is_concrete(dyn.bias) and not np.all(np.isfinite(np.asarray(dyn.bias))):
-        big = float(np.max(np.abs(np.asarray(qd))))
-        raise ValueError(
-            f"qd: the arm's velocity torques overflow {dyn.bias.dtype} at these velocities (|qd| up to {big:.3g} rad/s); "
-            "give velocities whose squares the dtype can hold"
-        )
-    return dyn
+        _check_velocities(arm, qd)
+    return q, qd
+
+
+_MEASURES = {
+    "ime": extended_ime_from_dynamics,
+    "ime_acceleration": extended_ime_acceleration_from_dynamics,
+    "polytope": force_polytope_from_dynamics,
+    "polytope_acceleration": acceleration_polytope_from_dynamics,
+}
+
+
+@functools.partial(jax.jit, static_argnames=("measure", "options"))
+def _measure(arm, actuation, q, qd, load, measure, options):
+    # One program for the dynamics and the measure: no eager dispatch of the arm's small products.
+    return _MEASURES[measure](dynamics(arm, q, qd), actuation, load, **dict(options))
+
+
+def arm_measure(measure, arm, actuation, q, qd, load, load_name, check, **options):
+    """``measure`` of the arm at postures ``q``, after the checks, in one compiled call."""
+    q, qd = checked_postures(arm, actuation, q, qd, check)
+    load = load_parameter(load_name, load, arm.lengths.dtype, check)
+    return _measure(arm, actuation, q, qd, load, measure, tuple(sorted(options.items())))
 
 
 def extended_ime(arm, actuation, q, qd=None, inv_mass=0.0, *, weighting="min-norm", redundancy="min-norm", check=False):
@@ -85,8 +118,7 @@ def extended_ime(arm, actuation, q, qd=None, inv_mass=0.0, *, weighting="min-nor
       >>> ime.w_m.shape
       (2, 64, 64)
     """
-    dyn = arm_dynamics(arm, actuation, q, qd, check)
-    return extended_ime_from_dynamics(dyn, actuation, inv_mass, weighting=weighting, redundancy=redundancy, check=check)
+    return arm_measure("ime", arm, actuation, q, qd, inv_mass, "inv_mass", check, weighting=weighting, redundancy=redundancy)
 
 
 def extended_ime_acceleration(arm, actuation, q, qd=None, mass=0.0, *, weighting="min-norm", redundancy="min-norm", check=False):
@@ -94,8 +126,7 @@ def extended_ime_acceleration(arm, actuation, q, qd=None, mass=0.0, *, weighting
 
     Arguments as :func:`extended_ime`, with the load ``mass`` [kg] (``>= 0``) in place of ``inv_mass``.
     """
-    dyn = arm_dynamics(arm, actuation, q, qd, check)
-    return extended_ime_acceleration_from_dynamics(dyn, actuation, mass, weighting=weighting, redundancy=redundancy, check=check)
+    return arm_measure("ime_acceleration", arm, actuation, q, qd, mass, "mass", check, weighting=weighting, redundancy=redundancy)
 
 
 def force_polytope(arm, actuation, q, qd=None, inv_mass=0.0, *, redundancy="min-norm", check=False):
@@ -110,8 +141,7 @@ def force_polytope(arm, actuation, q, qd=None, inv_mass=0.0, *, redundancy="min-
       >>> poly.vertices.shape, poly.inradius.shape
       ((6, 2), ())
     """
-    dyn = arm_dynamics(arm, actuation, q, qd, check)
-    return force_polytope_from_dynamics(dyn, actuation, inv_mass, redundancy=redundancy, check=check)
+    return arm_measure("polytope", arm, actuation, q, qd, inv_mass, "inv_mass", check, redundancy=redundancy)
 
 
 def acceleration_polytope(arm, actuation, q, qd=None, mass=0.0, *, redundancy="min-norm", check=False):
@@ -119,5 +149,4 @@ def acceleration_polytope(arm, actuation, q, qd=None, mass=0.0, *, redundancy="m
 
     Arguments as :func:`extended_ime_acceleration`.
     """
-    dyn = arm_dynamics(arm, actuation, q, qd, check)
-    return acceleration_polytope_from_dynamics(dyn, actuation, mass, redundancy=redundancy, check=check)
+    return arm_measure("polytope_acceleration", arm, actuation, q, qd, mass, "mass", check, redundancy=redundancy)
