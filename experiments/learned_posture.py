@@ -18,9 +18,8 @@ import itertools
 import os
 import time
 
-import numpy as np
-
 import jax
+import numpy as np
 
 jax.config.update("jax_enable_x64", True)
 
@@ -79,7 +78,7 @@ def main():
     n_train, n_test, steps, width, batch = (512, 64, 400, 32, 128) if args.quick else (4096, 256, 3000, 64, 256)
     restarts, search_steps = (4, 150) if args.quick else (8, 300)
 
-    arm = jaxime.PlanarArm.create([0.5, 0.4, 0.3], masses=[0.5, 0.4, 0.3])
+    arm = jaxime.planar.three_link_arm()
     act = jaxime.planar.animal_actuation(0.5)
     reach = float(jnp.sum(arm.lengths))
     key = jax.random.PRNGKey(args.seed)
@@ -139,25 +138,25 @@ def main():
 
 
 def write_figure(path, targets, w_net, w_opt, curve):
-    from jaxime.figures import _plot as plot
+    from jaxime import figures
 
     os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
     r = np.hypot(*np.asarray(targets).T)
-    with plot.style():
-        fig = plot.figure(11, 4.2)
+    with figures.style():
+        fig = figures.new_figure(11, 4.2)
         a, b = fig.subplots(1, 2)
         a.plot(curve, color="0.3", lw=0.8)
         a.set_xlabel("training step")
         a.set_ylabel("loss: −mean ln(w_m / 1 N) [–]")
         a.set_title("Training through the extended IME")
-        b.plot(r, w_opt, "o", ms=4, mfc="none", color=plot.CONVENTIONAL, label="per-target search")
-        b.plot(r, np.asarray(w_net), ".", ms=4, color=plot.BIARTICULAR, label="network")
+        b.plot(r, w_opt, "o", ms=4, mfc="none", color=figures.CONVENTIONAL, label="per-target search")
+        b.plot(r, np.asarray(w_net), ".", ms=4, color=figures.BIARTICULAR, label="network")
         b.set_xlabel("distance of the target from the shoulder [m]")
         b.set_ylabel("achieved w_m [N]")
         b.set_title("Held-out targets (w_m depends on the distance only)")
         b.legend()
         fig.suptitle("An MLP from target point to posture (3-link arm, six actuators, 0.5 kg load), end point exact by construction", fontsize=11)
-        plot.save_figure(fig, path)
+        figures.save_figure(fig, path)
     print("wrote", path)
 
 

@@ -18,14 +18,17 @@ def main():
     os.makedirs(args.out, exist_ok=True)
 
     arm = jaxime.PlanarArm.paper_simulation()
-    cases = {
-        "conventional (1, 1 N m)": jaxime.Actuation.conventional((1.0, 1.0)),
-        "bi-articular (3 × 2/3 N m)": jaxime.Actuation.biarticular((2 / 3, 2 / 3, 2 / 3)),
-    }
+    # Two cases: (key in the numbers, label, actuation, colour); the ratio is the second over the first.
+    Case = jaxime.figures.Case
+    cases = [
+        Case("conventional", "conventional (1, 1 N m)", jaxime.Actuation.conventional((1.0, 1.0)), jaxime.figures.CONVENTIONAL),
+        Case("bi-articular", "bi-articular (3 × 2/3 N m)", jaxime.Actuation.biarticular((2 / 3, 2 / 3, 2 / 3)), jaxime.figures.BIARTICULAR),
+    ]
     out = jaxime.figures.load_sweep_figure(os.path.join(args.out, "load_sweep.png"), arm, cases, q=args.q, n=61 if args.quick else 241,
                                    drawn=(0.05, 0.2, 0.5, 2.0, float("inf")))
 
-    for tag in ("conventional", "bi-articular"):
+    for case in cases:
+        tag = case.key
         o = out[tag]
         print(f"{tag}: MFE w_m = {o['mfe_w_m_N']:.4f} N, DME w_m = {o['dme_w_m_m_s2']:.4f} m/s^2")
         print(f"  force space at 1e9 kg vs MFE: {o['mfe_vs_1e9kg_matrix']:.1e}; acceleration space at 1e-9 kg vs DME: "

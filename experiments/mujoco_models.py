@@ -30,12 +30,11 @@ def main():
     numbers.pop("captions")
     print(json.dumps(numbers, indent=1))
 
-    # The same through the library's calls, for one posture of the elbow:
-    from jaxime.figures._models import handle_dynamics, packaged_model
-
-    arm = jaxime.models.MujocoArm.from_mjcf(packaged_model("myoelbow"), site="wrist", axes="xy", frame="plane")
+    # The same through the library's calls, for one posture of the elbow, its wrist held (inv_mass = 0):
+    path = jaxime.figures.packaged_model("myoelbow")
+    arm = jaxime.models.MujocoArm.from_mjcf(path, site="wrist", axes="xy", frame="plane")
     dyn, act = arm.evaluate(jax.numpy.array([0.6, 1.2]))  # (r_shoulder_elev, r_elbow_flex) [rad]
-    ime = jaxime.extended_ime_from_dynamics(handle_dynamics(dyn), act)
+    ime = jaxime.extended_ime_from_dynamics(dyn, act)
     print(
         f"\nelbow at (0.6, 1.2): c_omp = {float(ime.c_omp):.4f}, w_m = {float(ime.w_m):.2f} N, w_r = {float(ime.w_r):.3f}"
     )

@@ -15,7 +15,7 @@ import jax
 
 jax.config.update("jax_enable_x64", True)
 
-from jaxime.figures._optim import best_posture_map_figure, search_vs_grid_figure
+import jaxime
 
 
 def main():
@@ -25,7 +25,7 @@ def main():
     args = parser.parse_args()
     os.makedirs(args.out, exist_ok=True)
 
-    cmp = search_vs_grid_figure(os.path.join(args.out, "posture_search_vs_grid.png"), quick=args.quick)
+    cmp = jaxime.figures.search_vs_grid_figure(os.path.join(args.out, "posture_search_vs_grid.png"), quick=args.quick)
     print(f"{'case':<17} {'objective':<15} {'Mp [kg]':>7} {'search':>13} {'grid best':>13} {'rel. diff':>10} {'search [s]':>10} {'grid [s]':>9} {'speed-up':>8} {'compile [s]':>11}")
     for r in cmp["cases"]:
         mp = "inf" if r["inv_mass"] == 0 else f"{1 / r['inv_mass']:g}"
@@ -36,7 +36,7 @@ def main():
     print(f"grids: 2-link {cmp['grid_2link']}^2 postures, 3-link {cmp['grid_3link']} values of q1 x 2 branches; "
           f"worst relative difference {cmp['worst_gain']:.2e} (>= -1e-3 required); median speed-up {cmp['speedup_median']:.0f}x")  # fmt: skip
 
-    m = best_posture_map_figure(os.path.join(args.out, "best_posture_map.png"), quick=args.quick)
+    m = jaxime.figures.best_posture_map_figure(os.path.join(args.out, "best_posture_map.png"), quick=args.quick)
     for key in ("w_m", "force", "w_m_motors"):
         v = m[key]
         print(f"map {key:<11} {v['targets']} targets in {v['seconds_with_compile']:.1f} s (with compilation), max {v['max']:.4f} N, "

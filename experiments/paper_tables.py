@@ -10,9 +10,7 @@ import jax
 
 jax.config.update("jax_enable_x64", True)
 
-import jaxime  # noqa: E402
-from jaxime.figures._paper import paper_tables, torque_sets_figure  # noqa: E402
-from jaxime.figures._reproduce import save_figure  # noqa: E402
+import jaxime
 
 
 def main():
@@ -21,7 +19,7 @@ def main():
     args = parser.parse_args()
     os.makedirs(args.out, exist_ok=True)
 
-    tables = paper_tables()
+    tables = jaxime.figures.paper_tables()
     print(f"{'posture':<20} {'actuation':<32} {'c_omp':>7} {'w_v':>7} {'w_m':>7} {'w_r':>7} {'inradius':>8}")
     for r in tables["experiment"]:
         print(f"{r['posture']:<20} {r['actuation']:<32} {r['c_omp']:7.4f} {r['w_v']:7.3f} {r['w_m']:7.3f} {r['w_r']:7.3f} {r['inradius']:8.3f}")
@@ -34,7 +32,7 @@ def main():
     print("\nbi-articular at (0.765, 1.567): w_m =", float(ime.w_m), "N, polygon inradius =", float(poly.inradius), "N")
 
     path = os.path.join(args.out, "fig3_torque_sets.png")
-    torque_sets_figure(path, save_figure)
+    jaxime.figures.torque_sets_figure(path)
     print("wrote", path)
 
 

@@ -18,9 +18,9 @@ import jax
 
 jax.config.update("jax_enable_x64", True)  # the checks are exact to ~1e-13 in float64
 
-import numpy as np  # noqa: E402
+import numpy as np
 
-import jaxime  # noqa: E402
+import jaxime
 
 parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
 parser.add_argument("--quick", action="store_true")
@@ -28,20 +28,22 @@ parser.add_argument("--out", default=os.path.join("results", "verify"))
 args = parser.parse_args()
 os.makedirs(args.out, exist_ok=True)
 
-# The paper's arms: every case in one table per set-up.
+# The paper's arms and the redundant arm: every case in one table per set-up.
 load = jaxime.sim.verify_load(quick=args.quick)
-for r in load["rows"]:
-    print(f"load    {r['case']:<20} {r['actuation']:<26} max rel. error {r['max_rel_error']:.1e}  (on the ellipse: {r['max_ellipse_error']:.1e})")
+for r in load.rows:
+    print(f"load    {r.arm:<16} {r.case:<20} {r.actuation:<30} {r.reading:<9} max rel. error {r.max_rel_error:.1e}  (on the ellipse: {r.max_ellipse_error:.1e})")
 sensor = jaxime.sim.verify_sensor(quick=args.quick)
-for r in sensor["rows"]:
-    print(f"sensor  {r['posture']:<20} {r['actuation']:<32} max rel. error {r['max_rel_error']:.1e}")
-print("figures:", jaxime.figures.load_forces_figure(load, os.path.join(args.out, "load_fig5.png")), *jaxime.figures.sensor_forces_figures(sensor, args.out))
+for r in sensor.rows:
+    print(f"sensor  {r.arm:<16} {r.posture:<20} {r.actuation:<32} max rel. error {r.max_rel_error:.1e}")
+figures = [jaxime.figures.load_forces_figure(load, os.path.join(args.out, "load_fig5.png"))]
+figures += jaxime.figures.sensor_forces_figures(sensor, args.out) + jaxime.figures.actuator_torques_figures(sensor, args.out)
+print("figures:", *figures)
 
 # Your own arm: a vertical-plane arm with a strong bi-articular actuator, moving, carrying 1.5 kg.
 arm = jaxime.PlanarArm.create([0.3, 0.25], [1.2, 0.6], gravity=(0.0, -9.81))
 act = jaxime.Actuation.create([[1.0, 0.0, 1.0], [0.0, 1.0, 1.0]], limits=[3.0, 2.0, 4.0])
 r = jaxime.sim.check_load(arm, act, q=[[0.4, 1.2], [-0.3, 2.0]], qd=[[0.0, 0.0], [2.0, -1.0]], load_mass=[1.5])
-print(f"own arm: {r['rel_error'].size} commands, max rel. error {r['rel_error'].max():.1e}")
+print(f"own arm: {int(r.valid.sum())} commands, max rel. error {r.rel_error.max():.1e}")
 
 # Throughput of set-up 1: one compiled call over a batch of commands.
 sim = jaxime.sim.mjx_arm(arm, act, load_mass=1.5)

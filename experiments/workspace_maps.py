@@ -1,4 +1,4 @@
-"""Index maps over joint space and the workspace, force-ellipse fields, a vertical-plane arm and a gradient field.
+"""Index maps over joint space and the workspace, force-ellipse fields, arms in a vertical plane and a gradient field.
 
     python experiments/workspace_maps.py --out results [--quick]
 
@@ -23,10 +23,12 @@ def main():
 
     # The paper's simulation arm (Table I) and its two actuations with the same 2 N m budget.
     arm = jaxime.PlanarArm.paper_simulation()
-    cases = {
-        "conventional (1, 1 N m)": jaxime.Actuation.conventional((1.0, 1.0)),
-        "bi-articular (3 × 2/3 N m)": jaxime.Actuation.biarticular((2 / 3, 2 / 3, 2 / 3)),
-    }
+    # Two cases: (key in the numbers, label, actuation, colour); the ratio is the second over the first.
+    Case = jaxime.figures.Case
+    cases = [
+        Case("conventional", "conventional (1, 1 N m)", jaxime.Actuation.conventional((1.0, 1.0)), jaxime.figures.CONVENTIONAL),
+        Case("bi-articular", "bi-articular (3 × 2/3 N m)", jaxime.Actuation.biarticular((2 / 3, 2 / 3, 2 / 3)), jaxime.figures.BIARTICULAR),
+    ]
     inv_mass = 2.0  # the paper's load, Mp = 0.5 kg
 
     t0 = time.perf_counter()
@@ -36,15 +38,18 @@ def main():
 
     # The same arm in a vertical plane, pushing on a fixed object, with a 12 N m budget.
     vertical = jaxime.PlanarArm.paper_simulation(gravity=(0.0, -9.81))
-    strong = {
-        "conventional (6, 6 N m)": jaxime.Actuation.conventional((6.0, 6.0)),
-        "bi-articular (3 × 4 N m)": jaxime.Actuation.biarticular((4.0, 4.0, 4.0)),
-    }
+    strong = jaxime.figures.paper_cases(scale=6.0)  # conventional (6, 6 N m), bi-articular (3 x 4 N m)
     vp = jaxime.figures.vertical_plane_figure(os.path.join(args.out, "vertical_plane.png"), vertical, strong, n=n + n // 5)
 
     # A 3-link arm with three mono-, two bi- and one tri-articular actuator: jax.grad of w_m over (q2, q3).
-    arm3 = jaxime.PlanarArm.create([0.5, 0.4, 0.3], masses=[0.5, 0.4, 0.3])
+    arm3 = jaxime.planar.three_link_arm()
     gr = jaxime.figures.gradient_figure(os.path.join(args.out, "gradient_map.png"), arm3, jaxime.planar.animal_actuation(0.5), inv_mass, n=n // 2)
+
+    # A 3-link arm in a vertical plane, one motor per joint, end point held: what holding itself costs,
+    # each end point at the best posture of its self-motion manifold, in both readings of a redundant arm.
+    arm_v = jaxime.PlanarArm.create([0.4, 0.35, 0.25], masses=[1.0, 0.8, 0.5], gravity=(0.0, -9.81))
+    motors = jaxime.Actuation.conventional((6.0, 4.0, 2.0))
+    ho = jaxime.figures.holding_figure(os.path.join(args.out, "holding_3link.png"), arm_v, motors, n=24 if args.quick else 64, samples=24 if args.quick else 96)
     seconds = time.perf_counter() - t0
 
     r = js["ratio_w_m"]
@@ -56,7 +61,10 @@ def main():
     print(f"vertical plane: holds itself on {100 * b['conventional_holds_fraction']:.0f}% (conventional) and "
           f"{100 * b['biarticular_holds_fraction']:.0f}% (bi-articular) of the workspace")
     print(f"gradient: a step along jax.grad raises w_m at {100 * gr['uphill_fraction']:.1f}% of the grid points")
-    print(f"wrote 5 figures to {args.out} in {seconds:.1f} s")
+    r = ho["ratio_dynamic_over_min_norm"]
+    print(f"3-link arm holding itself: r^2 at the best posture up to {ho['holding_at_best_posture']['max']:.2f}, at the worst up to "
+          f"{ho['holding_worst_posture']['max']:.2f}; dynamic / min-norm w_m {r['min']:.2f} to {r['max']:.2f}")  # fmt: skip
+    print(f"wrote 6 figures to {args.out} in {seconds:.1f} s")
 
 
 if __name__ == "__main__":

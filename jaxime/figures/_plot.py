@@ -1,13 +1,9 @@
-"""Plotting helpers shared by the figures: one style, ellipses, polygons, arms, atomic files.
+"""Plotting helpers shared by the figures: one style, ellipses, polygons, arms, heat maps.
 
 Figures are built on :class:`matplotlib.figure.Figure` directly (no pyplot), so
 drawing changes no global state and needs no display. Matplotlib is imported on
 first use, so that importing jaxime stays light.
 """
-
-import contextlib
-import os
-import tempfile
 
 import numpy as np
 
@@ -52,7 +48,7 @@ def ellipse_points(center, shape, n=181):
 
     Args:
       center: ``(2,)``.
-      shape: ``(2, 2)`` symmetric positive semi-definite (``ExtendedIME.shape``).
+      shape: ``(2, 2)`` symmetric positive semi-definite (:attr:`~jaxime.ExtendedIME.shape_matrix`).
     """
     shape = np.asarray(shape, float)
     w, v = np.linalg.eigh(0.5 * (shape + shape.T))
@@ -68,7 +64,7 @@ def draw_ellipse(ax, center, shape, scale=1.0, at=(0.0, 0.0), **kwargs):
 
 
 def polygon_points(vertices, count=None):
-    """The closed vertex loop ``(count + 1, 2)`` of a :class:`~jaxime.ForcePolytope` (one posture)."""
+    """The closed vertex loop ``(count + 1, 2)`` of a :class:`~jaxime.Polytope` (one posture)."""
     v = np.asarray(vertices, float)
     v = v[: int(count)] if count is not None else v
     return np.concatenate([v, v[:1]])
@@ -83,7 +79,7 @@ def draw_polygon(ax, vertices, count=None, scale=1.0, at=(0.0, 0.0), fill=None, 
 
 
 def draw_arm(ax, points, color="0.35", lw=2.5, label=None):
-    """Draws an arm from its joint positions ``(N + 1, 2)`` (:func:`~jaxime.joint_positions`)."""
+    """Draws an arm from its joint positions ``(N + 1, 2)`` (:func:`~jaxime.planar.joint_positions`)."""
     p = np.asarray(points, float)
     line = ax.plot(p[:, 0], p[:, 1], "-", color=color, lw=lw, solid_capstyle="round", label=label, zorder=3)[0]
     ax.plot(p[1:-1, 0], p[1:-1, 1], "o", ms=5, mfc="white", mec=color, mew=1.5, zorder=4)
@@ -133,32 +129,5 @@ def heatmap(ax, values, extent, cmap="viridis", norm=None, vmin=None, vmax=None,
 def pi_ticks(axis, lo=-np.pi, hi=np.pi):
     """Ticks at multiples of pi/2 labelled as such."""
     k = np.arange(np.ceil(lo / (np.pi / 2) - 1e-9), np.floor(hi / (np.pi / 2) + 1e-9) + 1)
-    names = {-2: "−π", -1: "−π/2", 0: "0", 1: "π/2", 2: "π"}
+    names = {-4: "−2π", -3: "−3π/2", -2: "−π", -1: "−π/2", 0: "0", 1: "π/2", 2: "π", 3: "3π/2", 4: "2π"}
     axis.set_ticks(k * np.pi / 2, [names.get(int(i), f"{int(i)}π/2") for i in k])
-
-
-def _atomic_write(path, write):
-    folder = os.path.dirname(os.path.abspath(path))
-    fd, tmp = tempfile.mkstemp(prefix="." + os.path.basename(path) + ".", suffix=".part", dir=folder)
-    try:
-        with os.fdopen(fd, "wb") as f:
-            write(f)
-        os.chmod(tmp, 0o644)
-        os.replace(tmp, path)
-    except BaseException:
-        with contextlib.suppress(FileNotFoundError):
-            os.remove(tmp)
-        raise
-
-
-def save_figure(fig, path, dpi=None):
-    """Writes ``fig`` as a PNG atomically: a temporary file in the same folder, then a rename.
-
-    A reader never sees a half-written file, and a failure leaves none behind.
-    """
-    _atomic_write(path, lambda f: fig.savefig(f, format="png", dpi=dpi))
-
-
-def save_arrays(path, **arrays):
-    """Writes ``arrays`` to an ``.npz`` file atomically (as :func:`save_figure`)."""
-    _atomic_write(path, lambda f: np.savez_compressed(f, **{k: np.asarray(v) for k, v in arrays.items()}))
