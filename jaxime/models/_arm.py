@@ -1,4 +1,4 @@
-"""MuJoCo models (MJCF) as a source of :class:`Dynamics` and :class:`Actuation`, through MJX.
+"""MuJoCo models (MJCF, MJB, URDF) as a source of :class:`Dynamics` and :class:`Actuation`, through MJX.
 
 A :class:`MujocoArm` picks an end point (a site, or a point on a body), the
 task axes to keep and the joints to vary, and evaluates at any batch of
@@ -55,7 +55,7 @@ from ._setup import (
 class MujocoArm:
     """A MuJoCo model seen from one end point, as an arm with actuators.
 
-    Build one with :meth:`from_model` or :meth:`from_mjcf`. Its postures ``q``
+    Build one with :meth:`from_model`, :meth:`from_mjcf` or :meth:`from_urdf`. Its postures ``q``
     are the values of :attr:`joints` (by default the hinge and slide joints that
     move the end point, in the model's qpos order); every other joint is held at
     :attr:`qpos0`. Methods take ``q`` with any leading batch axes ``(..., N)`` and
@@ -100,6 +100,73 @@ class MujocoArm:
         return cls.from_model(load_model(path), **kwargs)
 
     @classmethod
+    def from_urdf(
+        cls,
+        path,
+        *,
+        site=None,
+        body=None,
+        point=None,
+        axes="xyz",
+        joints=None,
+        efforts=None,
+        default_effort=None,
+        locked=None,
+        frame="world",
+        drop_meshes=True,
+        package_dirs=None,
+        fuse_static=True,
+    ):
+        """An arm from a URDF robot, ending at a point on one of its links.
+
+        The URDF goes through :func:`~jaxime.models.load_urdf` with one motor per
+        kept joint (its ``<limit effort>`` as the force range), and every other
+        movable joint locked out of the model; then :meth:`from_model`. Every URDF
+        link has a site of its name at its link frame, so ``site`` and ``body``
+        both name a link, fused or not (``panda_hand_tcp``, ``tool0``).
+
+        Args:
+          path: the ``.urdf`` file.
+          site, body: the end point's link (give one).
+          point: ``(3,)`` offset in the link's frame [m].
+          axes: task axes (default ``"xyz"``); see :meth:`from_model`.
+          joints: the actuated joints ``q`` sets; default every actuated joint
+            between the root and the link. Every other movable joint is locked at
+            ``locked`` (default 0) and leaves the model.
+          efforts: ``{name: limit}`` overriding the URDF's effort limits [N m or N].
+          default_effort: the limit for kept joints whose ``<limit effort>`` is missing or 0.
+          locked: ``{name: position}`` of the locked joints [rad or m].
+          frame: ``"world"`` (default), ``"plane"`` or a ``(3, 3)`` rotation; see :meth:`from_model`.
+          drop_meshes, package_dirs, fuse_static: see :func:`~jaxime.models.load_urdf`.
+
+        Raises:
+          FileNotFoundError: no such file (or, with ``drop_meshes=False``, a mesh).
+          ValueError: before MuJoCo or MJX is called: the file is not a URDF; it
+            has no actuated joint; an unknown link (the message lists them); a
+            kept joint without an effort limit (the message says how to give one);
+            a joint name that does not fit; a lock position outside a joint's limits.
+            Then those of :meth:`from_model`.
+        """
+        from . import _urdf
+
+        if (site is None) == (body is None):
+            raise ValueError("site, body: give exactly one end point, a link of the URDF (as site= or body=)")
+        link = str(site if site is not None else body)
+        tree = _urdf.urdf_tree(path)
+        kept = _urdf.path_joints(tree, link, joints)
+        model = _urdf.load_urdf(
+            tree.path,
+            drop_meshes=drop_meshes,
+            package_dirs=package_dirs,
+            joints=kept,
+            default_effort=default_effort,
+            efforts=efforts,
+            locked=locked,
+            fuse_static=fuse_static,
+        )
+        return cls.from_model(model, site=link, point=point, axes=axes, frame=frame)
+
+    @classmethod
     def from_model(
         cls,
         model,
@@ -116,7 +183,10 @@ class MujocoArm:
         """An arm from a MuJoCo model, ending at a site or a point on a body.
 
         Args:
-          model: a ``mujoco.MjModel`` or the path of an MJCF file. Build the arm
+          model: a ``mujoco.MjModel`` or the path of an MJCF, MJB or URDF file (a
+            URDF through :func:`~jaxime.models.load_model`: every actuated joint
+            kept, with a motor; :meth:`from_urdf` locks the joints that do not
+            move the end point instead, which MJX evaluates faster). Build the arm
             after choosing the precision (``jax_enable_x64``): MJX copies the
             model in the default float dtype.
           site: name of the end-point site (give ``site`` or ``body``).

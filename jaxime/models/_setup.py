@@ -95,15 +95,36 @@ def parse_axes(axes):
     return tokens
 
 
-def load_model(model_or_path):
-    """A ``mujoco.MjModel`` from a model or the path of an MJCF (or MJB) file."""
+def load_model(model_or_path, **urdf_options):
+    """A ``mujoco.MjModel`` from a model or the path of an MJCF, MJB or URDF file.
+
+    A URDF (a ``.urdf`` file, or any file whose root element is ``<robot>``) goes
+    through :func:`~jaxime.models.load_urdf`: meshes dropped, the URDF's
+    inertias kept as written, one motor per actuated joint with the joint's
+    effort limit; ``urdf_options`` are that function's keyword arguments
+    (``joints``, ``efforts``, ``default_effort``, ``locked``, ``drop_meshes``, ...).
+
+    Raises:
+      ValueError: no such file; MuJoCo could not load it; or one of
+        :func:`~jaxime.models.load_urdf`'s errors (no actuated joint, a joint
+        without an effort limit, ...).
+      TypeError: ``urdf_options`` for a model that is not a URDF, or an argument of the wrong type.
+    """
+    from . import _urdf
+
     mujoco = _mujoco()
     if isinstance(model_or_path, mujoco.MjModel):
+        if urdf_options:
+            raise TypeError(f"load_model: {', '.join(urdf_options)} apply to a URDF path, not to a loaded model")
         return model_or_path
     if isinstance(model_or_path, (str, os.PathLike)):
         path = os.fspath(model_or_path)
         if not os.path.isfile(path):
-            raise ValueError(f"mjcf: no such file: {path}")
+            raise ValueError(f"{'urdf' if path.lower().endswith('.urdf') else 'mjcf'}: no such file: {path}")
+        if _urdf.is_urdf(path):
+            return _urdf.load_urdf(path, **urdf_options)
+        if urdf_options:
+            raise TypeError(f"load_model: {', '.join(urdf_options)} apply to a URDF, and {path} is not one")
         try:
             if path.endswith(".mjb"):
                 return mujoco.MjModel.from_binary_path(path)
@@ -111,7 +132,9 @@ def load_model(model_or_path):
         except Exception as e:  # noqa: BLE001  (MuJoCo raises ValueError or its own errors; keep the message, on one line)
             msg = " ".join(str(e).split())
             raise ValueError(f"mjcf: MuJoCo could not load {path}: {msg}") from None
-    raise TypeError(f"model: expected a mujoco.MjModel or the path of an MJCF file, got {type(model_or_path).__name__}")
+    raise TypeError(
+        f"model: expected a mujoco.MjModel or the path of an MJCF, MJB or URDF file, got {type(model_or_path).__name__}"
+    )
 
 
 def _chain_joints(model, body):
