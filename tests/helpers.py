@@ -211,3 +211,8 @@ def central_difference(f, x, h=1e-6):
         d[i] = h
         g[i] = (f(x + d) - f(x - d)) / (2 * h)
     return g
+
+
+def one_sided_difference(f, x0, h):
+    """``f'(x0+)`` by the second-order one-sided difference ``(-3 f(x0) + 4 f(x0 + h) - f(x0 + 2h)) / (2h)``."""
+    return (-3 * f(x0) + 4 * f(x0 + h) - f(x0 + 2 * h)) / (2 * h)

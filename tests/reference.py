@@ -390,18 +390,27 @@ def c_omp(A, lo, hi, weighting="min-norm"):
 # ---------------------------------------------------------------------- polytope
 
 
+def square_center(dyn, A, lo, hi, inv_mass):
+    """The ellipse's (and polygon's) centre for a square ``Q``: the image ``F_bias + Q^-1 tc`` of the
+    torque zonotope's centre; ``F_bias`` itself for symmetric bounds."""
+    return f_bias(dyn, inv_mass) + np.linalg.solve(q_matrix(dyn, inv_mass), torque_center(A, lo, hi))
+
+
 def force_polytope(dyn, A, lo, hi, inv_mass):
     """Exact polytope ``F_bias + Q^-1 Z`` (square Q), by brute force over the corners.
 
     Returns ``(vertices ccw, normals, offsets, inradius)``; the inradius is the
-    distance from ``F_bias`` to the nearest edge line, 0 if ``F_bias`` is outside.
+    distance from the centre (:func:`square_center`, the image of the zonotope's
+    centre) to the nearest edge line. The centre of a zonogon is inside it, so the
+    inradius is positive; for symmetric bounds the centre is ``F_bias``.
     """
     Q = q_matrix(dyn, inv_mass)
     fb = f_bias(dyn, inv_mass)
     pts = corners(A, lo, hi) @ np.linalg.inv(Q).T + fb
     hull = helpers.convex_hull_2d(pts)
     normals, offsets = helpers.hull_hrep_2d(hull)
-    inradius = max(0.0, float(np.min(offsets - normals @ fb)))
+    center = square_center(dyn, A, lo, hi, inv_mass)
+    inradius = max(0.0, float(np.min(offsets - normals @ center)))
     return hull, normals, offsets, inradius
 
 
@@ -660,7 +669,14 @@ def _lp(cost, Qm, b, A, lo, hi):
     m = Qm.shape[1]
     a_eq = np.concatenate([-Qm, A], 1)  # A u - Qm x = b
     bounds = [(None, None)] * m + list(zip(lo, hi))
-    return linprog(np.concatenate([cost, np.zeros(A.shape[1])]), A_eq=a_eq, b_eq=b, bounds=bounds, method="highs", options=_LP_OPTIONS)
+    return linprog(
+        np.concatenate([cost, np.zeros(A.shape[1])]),
+        A_eq=a_eq,
+        b_eq=b,
+        bounds=bounds,
+        method="highs",
+        options=_LP_OPTIONS,
+    )
 
 
 def lp_feasible(Qm, b, A, lo, hi):
@@ -751,8 +767,18 @@ def _ellipse(shape_matrix, center, holding, empty, c):
         return Ellipse(nan, nan, center, holding, True, c, np.full(m, np.nan), 0.0, 0.0, 0.0)
     semi = np.sqrt(np.linalg.eigvalsh(shape_matrix))  # ascending semi-axes
     sigma = 1 / semi
-    return Ellipse(np.linalg.inv(shape_matrix), shape_matrix, center, holding, False, c, sigma,
-                   float(np.prod(semi)), float(semi[0]), float(semi[0] / semi[-1]))
+    return Ellipse(
+        np.linalg.inv(shape_matrix),
+        shape_matrix,
+        center,
+        holding,
+        False,
+        c,
+        sigma,
+        float(np.prod(semi)),
+        float(semi[0]),
+        float(semi[0] / semi[-1]),
+    )
 
 
 def slice_ellipse(Qm, b, A, lo, hi, weighting="min-norm", c=None):
@@ -822,3 +848,22 @@ def dme_polygon(dyn, A, lo, hi):
     """Yoshikawa's ``xdd = J M^-1 (tau - C - G) + Jd qd`` image of ``Z`` (the acceleration polytope at mass 0)."""
     B = dyn.J @ np.linalg.inv(dyn.M)
     return polygon_from_points((corners(np.asarray(A, float), lo, hi) - dyn.h) @ B.T + dyn.jdqd)
+
+
+# ------------------------------------------------------------ the load's end points
+
+
+def slice_bias(Qm, b, A, lo, hi, weighting="min-norm", c=None):
+    """The min-norm reading's ``bias``: the ``x`` whose torque ``Qm x + b`` comes nearest to zero
+    torque in the torque ellipse's metric (least squares); ``-Qm^-1 b`` (``F_bias``) for a square ``Qm``."""
+    E, _, _ = torque_ellipse_weight(A, lo, hi, weighting, c)
+    W = np.linalg.cholesky(E).T
+    return np.linalg.lstsq(W @ Qm, -W @ np.asarray(b, float), rcond=None)[0]
+
+
+def held_continuation(dyn):
+    """``dyn`` without task-space gravity: every finite-load formula above then continues the held
+    end point (``inv_mass = 0``) to ``inv_mass > 0``, the load's weight not counted (the arm's own
+    weight stays in ``h``). Under gravity, its one-sided derivative at 0 is the library's
+    derivative at the held end point; without gravity it is ``dyn`` itself."""
+    return dataclasses.replace(dyn, gravity=np.zeros_like(dyn.gravity))

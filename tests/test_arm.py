@@ -1,15 +1,25 @@
-"""Planar arm kinematics and dynamics against MuJoCo's C engine and a numpy Newton-Euler reference."""
+"""Planar arm kinematics and dynamics against MuJoCo's C engine and a numpy Newton-Euler reference.
 
+MuJoCo is a pinned dependency of jaxime: a broken install fails here rather than skipping.
+"""
+
+import mujoco
 import numpy as np
 import pytest
 
+import jax
 import jax.numpy as jnp
 
 import helpers
 import jaxime
 import reference as ref
 
-mujoco = pytest.importorskip("mujoco")
+# Through jax.jit: one compilation per shape (eagerly, every primitive compiles on its own).
+planar = jaxime.planar
+forward_kinematics, joint_positions, jacobian = (jax.jit(f) for f in (planar.forward_kinematics, planar.joint_positions, planar.jacobian))
+jacobian_dot_qd, mass_matrix, coriolis, gravity_torque = (
+    jax.jit(f) for f in (planar.jacobian_dot_qd, planar.mass_matrix, planar.coriolis, planar.gravity_torque)
+)
 
 N_POSTURES = 6
 
@@ -41,7 +51,7 @@ def _mujoco_state(model, q, qd, gravity=None):
 @pytest.mark.parametrize("seed,n", CASES, ids=IDS)
 def test_forward_kinematics_matches_mujoco_end_site(seed, n):
     params, arm, model, q, qd = _case(seed, n)
-    got = np.asarray(jaxime.planar.forward_kinematics(arm, jnp.asarray(q)))
+    got = np.asarray(forward_kinematics(arm, jnp.asarray(q)))
     for k in range(N_POSTURES):
         data = _mujoco_state(model, q[k], qd[k])
         helpers.assert_close(got[k], data.site_xpos[0, :2], 1e-12, atol=1e-14)
@@ -51,7 +61,7 @@ def test_forward_kinematics_matches_mujoco_end_site(seed, n):
 @pytest.mark.parametrize("seed,n", CASES, ids=IDS)
 def test_joint_positions_match_mujoco_body_origins(seed, n):
     params, arm, model, q, qd = _case(seed, n)
-    got = np.asarray(jaxime.planar.joint_positions(arm, jnp.asarray(q)))
+    got = np.asarray(joint_positions(arm, jnp.asarray(q)))
     assert got.shape == (N_POSTURES, n + 1, 2)
     for k in range(N_POSTURES):
         data = _mujoco_state(model, q[k], qd[k])
@@ -63,7 +73,7 @@ def test_joint_positions_match_mujoco_body_origins(seed, n):
 @pytest.mark.parametrize("seed,n", CASES, ids=IDS)
 def test_jacobian_matches_mujoco_site_jacobian(seed, n):
     params, arm, model, q, qd = _case(seed, n)
-    got = np.asarray(jaxime.planar.jacobian(arm, jnp.asarray(q)))
+    got = np.asarray(jacobian(arm, jnp.asarray(q)))
     assert got.shape == (N_POSTURES, 2, n)
     for k in range(N_POSTURES):
         data = _mujoco_state(model, q[k], qd[k])
@@ -76,7 +86,7 @@ def test_jacobian_matches_mujoco_site_jacobian(seed, n):
 @pytest.mark.parametrize("seed,n", CASES, ids=IDS)
 def test_jacobian_dot_qd_matches_finite_differences_of_J_along_qd(seed, n):
     params, arm, model, q, qd = _case(seed, n)
-    got = np.asarray(jaxime.planar.jacobian_dot_qd(arm, jnp.asarray(q), jnp.asarray(qd)))
+    got = np.asarray(jacobian_dot_qd(arm, jnp.asarray(q), jnp.asarray(qd)))
     rarm = ref.Arm(**params)
     h = 1e-5
     for k in range(N_POSTURES):
@@ -88,7 +98,7 @@ def test_jacobian_dot_qd_matches_finite_differences_of_J_along_qd(seed, n):
 @pytest.mark.parametrize("seed,n", CASES, ids=IDS)
 def test_jacobian_dot_qd_matches_mujoco_jac_dot(seed, n):
     params, arm, model, q, qd = _case(seed, n)
-    got = np.asarray(jaxime.planar.jacobian_dot_qd(arm, jnp.asarray(q), jnp.asarray(qd)))
+    got = np.asarray(jacobian_dot_qd(arm, jnp.asarray(q), jnp.asarray(qd)))
     for k in range(N_POSTURES):
         data = _mujoco_state(model, q[k], qd[k])
         jacp, jacr = np.zeros((3, model.nv)), np.zeros((3, model.nv))
@@ -99,7 +109,7 @@ def test_jacobian_dot_qd_matches_mujoco_jac_dot(seed, n):
 @pytest.mark.parametrize("seed,n", CASES, ids=IDS)
 def test_mass_matrix_matches_mujoco_full_inertia(seed, n):
     params, arm, model, q, qd = _case(seed, n)
-    got = np.asarray(jaxime.planar.mass_matrix(arm, jnp.asarray(q)))
+    got = np.asarray(mass_matrix(arm, jnp.asarray(q)))
     for k in range(N_POSTURES):
         data = _mujoco_state(model, q[k], qd[k])
         full = np.zeros((n, n))
@@ -112,8 +122,8 @@ def test_mass_matrix_matches_mujoco_full_inertia(seed, n):
 @pytest.mark.parametrize("seed,n", CASES, ids=IDS)
 def test_coriolis_plus_gravity_matches_mujoco_bias_force(seed, n):
     params, arm, model, q, qd = _case(seed, n)
-    c = np.asarray(jaxime.planar.coriolis(arm, jnp.asarray(q), jnp.asarray(qd)))
-    g = np.asarray(jaxime.planar.gravity_torque(arm, jnp.asarray(q)))
+    c = np.asarray(coriolis(arm, jnp.asarray(q), jnp.asarray(qd)))
+    g = np.asarray(gravity_torque(arm, jnp.asarray(q)))
     for k in range(N_POSTURES):
         data = _mujoco_state(model, q[k], qd[k])
         helpers.assert_close(c[k] + g[k], data.qfrc_bias, 1e-11)
@@ -125,7 +135,7 @@ def test_coriolis_plus_gravity_matches_mujoco_bias_force(seed, n):
 @pytest.mark.parametrize("seed,n", CASES, ids=IDS)
 def test_gravity_torque_alone_matches_mujoco_bias_at_rest(seed, n):
     params, arm, model, q, qd = _case(seed, n)
-    g = np.asarray(jaxime.planar.gravity_torque(arm, jnp.asarray(q)))
+    g = np.asarray(gravity_torque(arm, jnp.asarray(q)))
     for k in range(N_POSTURES):
         data = _mujoco_state(model, q[k], np.zeros(n))
         helpers.assert_close(g[k], data.qfrc_bias, 1e-11)
@@ -134,7 +144,7 @@ def test_gravity_torque_alone_matches_mujoco_bias_at_rest(seed, n):
 @pytest.mark.parametrize("seed,n", CASES, ids=IDS)
 def test_coriolis_alone_matches_mujoco_bias_without_gravity(seed, n):
     params, arm, model, q, qd = _case(seed, n)
-    c = np.asarray(jaxime.planar.coriolis(arm, jnp.asarray(q), jnp.asarray(qd)))
+    c = np.asarray(coriolis(arm, jnp.asarray(q), jnp.asarray(qd)))
     for k in range(N_POSTURES):
         data = _mujoco_state(model, q[k], qd[k], gravity=(0.0, 0.0))
         helpers.assert_close(c[k], data.qfrc_bias, 1e-11)
@@ -144,10 +154,10 @@ def test_coriolis_is_quadratic_in_qd_and_zero_at_rest(rng):
     params = helpers.random_arm_params(rng, 3)
     arm = jaxime.PlanarArm.create(**params)
     q, qd = rng.normal(size=3), rng.normal(size=3)
-    c1 = np.asarray(jaxime.planar.coriolis(arm, jnp.asarray(q), jnp.asarray(qd)))
-    c3 = np.asarray(jaxime.planar.coriolis(arm, jnp.asarray(q), jnp.asarray(-3 * qd)))
+    c1 = np.asarray(coriolis(arm, jnp.asarray(q), jnp.asarray(qd)))
+    c3 = np.asarray(coriolis(arm, jnp.asarray(q), jnp.asarray(-3 * qd)))
     helpers.assert_close(c3, 9 * c1, 1e-12)
-    np.testing.assert_array_equal(np.asarray(jaxime.planar.coriolis(arm, jnp.asarray(q), jnp.zeros(3))), 0)
+    np.testing.assert_array_equal(np.asarray(coriolis(arm, jnp.asarray(q), jnp.zeros(3))), 0)
 
 
 def test_mass_matrix_time_derivative_minus_twice_coriolis_matrix_is_skew(rng):
@@ -159,7 +169,7 @@ def test_mass_matrix_time_derivative_minus_twice_coriolis_matrix_is_skew(rng):
         q, qd = rng.normal(size=3), rng.normal(size=3)
         h = 1e-5
         md = (ref.mass_matrix(rarm, q + h * qd) - ref.mass_matrix(rarm, q - h * qd)) / (2 * h)
-        c = np.asarray(jaxime.planar.coriolis(arm, jnp.asarray(q), jnp.asarray(qd)))
+        c = np.asarray(coriolis(arm, jnp.asarray(q), jnp.asarray(qd)))
         np.testing.assert_allclose(qd @ c, 0.5 * qd @ md @ qd, rtol=1e-8, atol=1e-10)
 
 
@@ -216,7 +226,7 @@ def test_paper_experiment_arm_inertia_about_joint_two_is_table_four():
     arm = jaxime.PlanarArm.paper_experiment()
     helpers.assert_close(arm.lengths, [0.165, 0.185], 0)
     helpers.assert_close(arm.masses, [0.72, 0.27], 0)
-    m = np.asarray(jaxime.planar.mass_matrix(arm, jnp.array([0.765, 1.567])))
+    m = np.asarray(mass_matrix(arm, jnp.array([0.765, 1.567])))
     np.testing.assert_allclose(m[1, 1], 0.0058, rtol=1e-12)
     r = ref.Arm(*(np.asarray(x) for x in (arm.lengths, arm.masses, arm.com, arm.inertia, arm.gravity)))
     # Link 1 about joint 1 (the reading documented by the library): I_1 + m_1 r_1^2 = 0.034.

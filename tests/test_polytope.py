@@ -1,23 +1,39 @@
-"""The exact force polytope ``{F : Q (F - F_bias) in Z}`` against a brute-force hull.
+"""The exact force polytope ``{F : Q F + b in Z}`` against independent references.
 
-The contract tested (``jaxime.force_polytope``; the module skips if it is absent):
+MATH.md, "Exact force polytope" and "Corrected: redundant arms": the actuators reach
+the joint torques ``Z = A box(lower, upper)`` and the arm with its load gives
+``tau = Q F + b`` (``Q = J^T + inv_mass M J^+``, ``b`` the whole bias torque; the
+held end point at ``inv_mass = 0``). The contract tested::
 
     poly = jaxime.force_polytope(arm, actuation, q, qd=None, inv_mass=0.0)
 
-with leading batch axes as :func:`jaxime.extended_ime`, and fields
+a :class:`jaxime.Polytope` with the batch ``...`` of :func:`jaxime.extended_ime`:
 
-- ``vertices``: ``(..., K, 2)``, counter-clockwise (``K = 2M`` for a 2-link arm; repeated
-  or collinear points allowed where generators are parallel; slots past ``count`` repeat
-  the first vertex),
-- ``normals``: ``(..., F, 2)`` unit outward facet normals (zero where a facet does not
-  exist) and ``offsets``: ``(..., F)``, the polytope being ``{F : normals @ F <= offsets}``,
-- ``inradius``: ``(...)``, the distance from ``F_bias`` to the boundary, 0 if outside (the
-  force guaranteed in every direction),
-- ``center``: ``F_bias``; ``count``: the number of distinct vertices.
+- ``vertices (..., K, 2)`` counter-clockwise, ``count`` of them, ``vertex_mask`` the
+  slots below ``count``; the slots past ``count`` repeat vertex 0;
+- ``normals (..., H, 2)`` unit outward and ``offsets (..., H)`` (``inf`` where a facet
+  does not exist): the set is ``{F : normals @ F <= offsets}``;
+- ``center``: the extended IME's centre, the image of the zonotope's centre
+  (``Q^-1 (tc - b)`` for a square arm, ``F_bias`` for symmetric bounds);
+- ``bias``: ``F_bias``, the force at zero torque (square arms);
+- ``inradius``: the distance from ``center`` to the nearest facet, 0 if ``center`` is
+  outside or the set is empty; ``zero_margin``: the same for zero force;
+- ``empty``: no command holds the posture; ``unbounded``: a singular held posture.
 
-For a redundant arm the polygon is the slice ``{F : Q F - b in Z}`` (``b`` the
-torque bias of the minimum-norm dynamics), checked against a brute-force slice.
+A square arm's polygon (``N = 2``, one facet pair per actuator) is checked against the
+hull of the ``2^M`` mapped corners (``reference.force_polytope``); a redundant arm's
+(``N = 3``) against the vertex enumeration of ``{(F, u) : A u = Q F + b, u in box}``
+(``reference.polytope``), which ``test_redundant.py`` checks in both readings at large.
+The cases put the nearest facet on either side of a facet pair, zero force outside the
+polygon (one-sided bounds against gravity), and a redundant arm's centre outside its
+polygon (an empty ellipse) or the polygon empty: dropping the ``max(., 0)`` clamp of the
+inradius or of the zero margin, or taking one side of each facet pair, fails here
+(issue 16, item 6). A square arm's centre is the zonogon's centre of symmetry: inside,
+and equally far from both facets of a pair.
 """
+
+import dataclasses
+import functools
 
 import numpy as np
 import pytest
@@ -29,227 +45,433 @@ import helpers
 import jaxime
 import reference as ref
 
-force_polytope = getattr(jaxime, "force_polytope", None)
-pytestmark = pytest.mark.skipif(force_polytope is None, reason="jaxime.force_polytope does not exist yet")
-
-FIELDS = {
-    "vertices": ("vertices",),
-    "normals": ("normals", "facet_normals"),
-    "offsets": ("offsets", "facet_offsets"),
-    "inradius": ("inradius", "w_exact", "guaranteed_force"),
-}
-
-INV_MASSES = np.array([0.0, 0.3, 2.0, 10.0])
+BATCH = 8
+# Held end points and finite loads, at rest and moving, in one batch: one compilation per shape.
+INV_MASSES = np.array([0.0, 0.3, 2.0, 10.0, 0.0, 1.0, 0.0, 0.5])
+MOVING = np.array([False, True, True, False, True, True, False, True])
+DIRECTIONS = ref.unit_directions(48)
 
 
-def _get(poly, name):
-    for attr in FIELDS[name]:
-        if hasattr(poly, attr):
-            return np.asarray(getattr(poly, attr))
-    raise AttributeError(f"force polytope has none of {FIELDS[name]}")
+@dataclasses.dataclass(frozen=True)
+class Case:
+    """A random arm under gravity: ``n`` links, ``m`` actuators, bounds of ``kind`` scaled by ``limits``."""
+
+    seed: int
+    n: int
+    m: int
+    kind: str
+    limits: float = 1.0
+
+    @property
+    def id(self):
+        return f"{self.n}x{self.m}-{self.kind}-{self.seed}"
 
 
-def _case(seed, m, kind):
-    rng = np.random.default_rng(seed)
-    params = helpers.random_arm_params(rng, 2)
-    a = helpers.random_alignment(rng, 2, m)
-    lo, hi = helpers.random_limits(rng, m, kind)
-    q = np.stack([helpers.random_regular_posture(rng, 2) for _ in range(4)])
-    qd = rng.normal(size=(4, 2))
+SQUARE = [
+    Case(1, 2, 3, "symmetric"),
+    Case(2, 2, 3, "asymmetric"),  # zero force inside at some postures, its nearest facet on either side
+    Case(3, 2, 4, "symmetric"),
+    Case(4, 2, 4, "one-sided"),  # gravity against pull-only bounds: zero force outside everywhere
+    Case(5, 2, 2, "asymmetric", 10.0),
+]
+REDUNDANT = [
+    Case(7, 3, 4, "asymmetric", 10.0),
+    Case(8, 3, 4, "one-sided", 10.0),  # centre outside (empty ellipse) and empty polygons
+]
+CASES = SQUARE + REDUNDANT
+
+
+def _ids(cases):
+    return [c.id for c in cases]
+
+
+@functools.cache
+def inputs(case):
+    """``(params, A, lo, hi, q, qd)``: numpy float64 from the case's seed."""
+    rng = np.random.default_rng(case.seed)
+    params = helpers.random_arm_params(rng, case.n)
+    a = helpers.random_alignment(rng, case.n, case.m)
+    lo, hi = helpers.random_limits(rng, case.m, case.kind)
+    q = np.stack([helpers.random_regular_posture(rng, case.n) for _ in range(BATCH)])
+    qd = rng.normal(size=(BATCH, case.n)) * MOVING[:, None]
+    return params, a, lo * case.limits, hi * case.limits, q, qd
+
+
+def _numpy(tree):
+    return jax.tree_util.tree_map(np.asarray, tree)
+
+
+def _at(tree, k):
+    return jax.tree_util.tree_map(lambda x: x[k], tree)
+
+
+@functools.cache
+def library(case):
+    """``(Polytope, ExtendedIME)`` for the case's batch, as numpy arrays."""
+    params, a, lo, hi, q, qd = inputs(case)
     arm = jaxime.PlanarArm.create(**params)
     act = jaxime.Actuation.create(a, lower=lo, upper=hi)
-    return ref.Arm(**params), arm, a, lo, hi, act, q, qd
+    args = (arm, act, jnp.asarray(q), jnp.asarray(qd), jnp.asarray(INV_MASSES))
+    return _numpy(jaxime.force_polytope(*args)), _numpy(jaxime.extended_ime(*args))
 
 
-CASES = [(1, 3, "symmetric"), (2, 3, "asymmetric"), (3, 4, "symmetric"), (4, 4, "one-sided"), (5, 2, "asymmetric")]
-IDS = [f"2x{m}-{kind}" for _, m, kind in CASES]
+@dataclasses.dataclass
+class Want:
+    polygon: ref.Polygon
+    center: np.ndarray  # the ellipse's centre
+    bias: np.ndarray  # F_bias (square arms)
+    ellipse_empty: bool
 
 
-def _evaluate(seed, m, kind):
-    rarm, arm, a, lo, hi, act, q, qd = _case(seed, m, kind)
-    poly = force_polytope(arm, act, jnp.asarray(q), jnp.asarray(qd), jnp.asarray(INV_MASSES))
-    ime = jaxime.extended_ime(arm, act, jnp.asarray(q), jnp.asarray(qd), jnp.asarray(INV_MASSES))
-    refs = [ref.force_polytope(ref.dynamics(rarm, q[k], qd[k]), a, lo, hi, INV_MASSES[k]) for k in range(4)]
-    return poly, ime, refs, m
+@functools.cache
+def reference(case):
+    """One :class:`Want` per posture: the polygon from the mapped corners (square) or the lifted
+    vertex enumeration (redundant), the centre and ``F_bias`` by least squares."""
+    params, a, lo, hi, q, qd = inputs(case)
+    arm = ref.Arm(**params)
+    out = []
+    for k in range(BATCH):
+        dyn = ref.dynamics(arm, q[k], qd[k])
+        ell = ref.ellipse(dyn, a, lo, hi, INV_MASSES[k])
+        if case.n == 2:
+            hull = ref.force_polytope(dyn, a, lo, hi, INV_MASSES[k])[0]
+            want = Want(
+                ref.polygon_from_points(hull),
+                ref.square_center(dyn, a, lo, hi, INV_MASSES[k]),
+                ref.f_bias(dyn, INV_MASSES[k]),
+                False,
+            )
+            helpers.assert_close(want.center, ell.center, 1e-9)  # two routes to the same centre
+        else:
+            want = Want(ref.polytope(dyn, a, lo, hi, INV_MASSES[k]), ell.center, None, ell.empty)
+        out.append(want)
+    return out
 
 
-@pytest.mark.parametrize("seed,m,kind", CASES, ids=IDS)
-def test_polytope_vertices_are_the_brute_force_hull_counter_clockwise(seed, m, kind):
-    poly, _, refs, m = _evaluate(seed, m, kind)
-    verts = _get(poly, "vertices")
-    assert verts.shape == (4, 2 * m, 2)
-    for k in range(4):
-        hull = refs[k][0]
-        scale = np.max(np.abs(hull))
-        got = helpers.drop_collinear(verts[k], 1e-12 * scale)
-        assert helpers.signed_area(got) > 0  # counter-clockwise
-        assert helpers.same_cyclic_polygon(got, hull, atol=1e-9 * scale), (got, hull)
+# ------------------------------------------------------------------ the polygon
 
 
-@pytest.mark.parametrize("seed,m,kind", CASES, ids=IDS)
-def test_polytope_facets_are_consistent_with_its_vertices(seed, m, kind):
-    poly, _, refs, _ = _evaluate(seed, m, kind)
-    verts, normals, offsets = _get(poly, "vertices"), _get(poly, "normals"), _get(poly, "offsets")
-    for k in range(4):
-        scale = np.max(np.abs(verts[k]))
-        np.testing.assert_allclose(np.linalg.norm(normals[k], axis=-1), 1.0, rtol=1e-12)
-        slack = offsets[k][None, :] - verts[k] @ normals[k].T  # (vertices, facets)
+@pytest.mark.parametrize("case", SQUARE, ids=_ids(SQUARE))
+def test_square_arm_vertices_are_the_hull_of_the_mapped_corners_counter_clockwise(case):
+    poly, _ = library(case)
+    assert poly.vertices.shape == (BATCH, 2 * case.m, 2)
+    np.testing.assert_array_equal(poly.count, 2 * case.m)
+    assert np.all(poly.vertex_mask) and not np.any(poly.empty) and not np.any(poly.unbounded)
+    for k, want in enumerate(reference(case)):
+        scale = want.polygon.scale
+        got = helpers.drop_collinear(poly.vertices[k], 1e-12 * scale)
+        assert helpers.signed_area(got) > 0
+        assert helpers.same_cyclic_polygon(got, want.polygon.vertices, atol=1e-9 * scale), (
+            k,
+            got,
+            want.polygon.vertices,
+        )
+
+
+@pytest.mark.parametrize("case", REDUNDANT, ids=_ids(REDUNDANT))
+def test_redundant_arm_polygon_is_the_reference_slice(case):
+    """``{F : Q F + b in Z}`` with the whole bias torque; ``count`` vertices, the rest repeat vertex 0."""
+    poly, _ = library(case)
+    for k, want in enumerate(reference(case)):
+        p = want.polygon
+        assert bool(poly.empty[k]) == p.empty, k
+        count = int(poly.count[k])
+        np.testing.assert_array_equal(poly.vertex_mask[k], np.arange(poly.vertices.shape[1]) < count)
+        np.testing.assert_array_equal(
+            poly.vertices[k][count:], np.broadcast_to(poly.vertices[k][0], poly.vertices[k][count:].shape)
+        )
+        if p.empty:
+            assert count == 0
+            continue
+        got = helpers.drop_collinear(poly.vertices[k][:count], 1e-12 * p.scale)
+        assert helpers.signed_area(got) > 0
+        assert helpers.same_cyclic_polygon(got, p.vertices, atol=1e-9 * p.scale), (k, got, p.vertices)
+
+
+@pytest.mark.parametrize("case", CASES, ids=_ids(CASES))
+def test_facets_are_unit_outward_and_are_the_polygons_edges(case):
+    poly, _ = library(case)
+    for k, want in enumerate(reference(case)):
+        if want.polygon.empty:
+            continue
+        scale = want.polygon.scale
+        verts = poly.vertices[k][: int(poly.count[k])]
+        fin = np.isfinite(poly.offsets[k])
+        normals, offsets = poly.normals[k][fin], poly.offsets[k][fin]
+        np.testing.assert_allclose(np.linalg.norm(normals, axis=-1), 1.0, rtol=1e-12)
+        np.testing.assert_array_equal(poly.normals[k][~fin], 0.0)
+        slack = offsets[None, :] - verts @ normals.T  # (vertices, facets)
         assert np.all(slack >= -1e-9 * scale)  # every vertex inside every facet
-        assert np.all(np.sum(np.abs(slack) <= 1e-9 * scale, 0) >= 2)  # each facet holds an edge
-        # the same half-planes as the brute-force hull (each reference edge is one of them)
-        rn, ro = refs[k][1], refs[k][2]
-        for n_ref, o_ref in zip(rn, ro):
-            match = np.max(normals[k] @ n_ref)
-            i = int(np.argmax(normals[k] @ n_ref))
-            assert match > 1 - 1e-9
-            np.testing.assert_allclose(offsets[k][i], o_ref, rtol=0, atol=1e-9 * scale)
+        if case.n == 2:
+            assert fin.sum() == 2 * case.m and np.all(
+                np.sum(np.abs(slack) <= 1e-9 * scale, 0) >= 2
+            )  # each holds an edge
+        for n_ref, o_ref in zip(want.polygon.normals, want.polygon.offsets):  # each true edge is a facet
+            i = int(np.argmax(normals @ n_ref))
+            assert normals[i] @ n_ref > 1 - 1e-9, (k, n_ref)
+            np.testing.assert_allclose(offsets[i], o_ref, rtol=0, atol=1e-9 * scale)
 
 
-@pytest.mark.parametrize("seed,m,kind", CASES, ids=IDS)
-def test_polytope_inradius_is_the_distance_from_the_bias_to_the_boundary(seed, m, kind):
-    poly, ime, refs, _ = _evaluate(seed, m, kind)
-    inradius = _get(poly, "inradius")
-    assert inradius.shape == (4,)
-    for k in range(4):
-        helpers.assert_close(inradius[k], refs[k][3], 1e-9)
-        # brute force another way: distance from F_bias to every hull edge segment
-        hull, fb = refs[k][0], np.asarray(ime.bias[k])
-        d = []
-        for p0, p1 in zip(hull, np.roll(hull, -1, 0)):
-            t = np.clip((fb - p0) @ (p1 - p0) / ((p1 - p0) @ (p1 - p0)), 0, 1)
-            d.append(np.linalg.norm(p0 + t * (p1 - p0) - fb))
-        if refs[k][3] > 0:  # F_bias inside
-            helpers.assert_close(inradius[k], min(d), 1e-9)
+@pytest.mark.parametrize("case", CASES, ids=_ids(CASES))
+def test_center_is_the_ellipses_and_bias_the_force_at_zero_torque(case):
+    poly, ime = library(case)
+    for k, want in enumerate(reference(case)):
+        helpers.assert_close(poly.center[k], want.center, 1e-9, err_msg=f"center {k}")
+        helpers.assert_close(poly.center[k], ime.center[k], 1e-12, err_msg=f"center {k}")
+        if case.n == 2:
+            helpers.assert_close(poly.bias[k], want.bias, 1e-9, err_msg=f"bias {k}")
+            if case.kind == "symmetric":
+                helpers.assert_close(poly.center[k], poly.bias[k], 1e-12)
 
 
-@pytest.mark.parametrize("seed,m,kind", CASES, ids=IDS)
-def test_ellipse_lies_inside_the_polytope_and_touches_it(seed, m, kind):
-    poly, ime, refs, _ = _evaluate(seed, m, kind)
-    for k in range(4):
-        hull, normals, offsets, _ = refs[k]
-        center, shape = np.asarray(ime.center[k]), np.asarray(ime.shape_matrix[k])
-        w, v = np.linalg.eigh(shape)
-        root = v @ np.diag(np.sqrt(w)) @ v.T
-        t = np.linspace(0, 2 * np.pi, 2000, endpoint=False)
-        pts = center + np.stack([np.cos(t), np.sin(t)], 1) @ root.T
-        scale = np.max(np.abs(hull))
-        assert np.all(helpers.polygon_contains(normals, offsets, pts, tol=1e-9 * scale))
-        # touching: the largest support ratio over facets is exactly 1 (c_omp makes it inscribed)
-        ratio = np.sqrt(np.einsum("fi,ij,fj->f", normals, shape, normals)) / (offsets - normals @ center)
-        np.testing.assert_allclose(np.max(ratio), 1.0, rtol=0, atol=1e-9)
+# ------------------------------------------------------------- inradius and zero margin
 
 
-@pytest.mark.parametrize("seed,m", [(1, 3), (3, 4), (6, 5)])
-def test_w_m_is_at_most_the_inradius_for_symmetric_limits(seed, m):
-    rarm, arm, a, lo, hi, act, q, qd = _case(seed, m, "symmetric")
-    poly = force_polytope(arm, act, jnp.asarray(q), jnp.asarray(qd), jnp.asarray(INV_MASSES))
-    ime = jaxime.extended_ime(arm, act, jnp.asarray(q), jnp.asarray(qd), jnp.asarray(INV_MASSES))
-    assert np.all(np.asarray(ime.w_m) <= _get(poly, "inradius") * (1 + 1e-12))
+def _segment_distance(polygon, x):
+    """The distance from ``x`` to the polygon's boundary, edge segment by edge segment."""
+    v = polygon.vertices
+    d = []
+    for p0, p1 in zip(v, np.roll(v, -1, 0)):
+        t = np.clip((x - p0) @ (p1 - p0) / ((p1 - p0) @ (p1 - p0)), 0, 1)
+        d.append(np.linalg.norm(p0 + t * (p1 - p0) - x))
+    return min(d)
+
+
+@pytest.mark.parametrize("case", CASES, ids=_ids(CASES))
+def test_inradius_is_the_distance_from_the_center_to_the_nearest_facet(case):
+    """``max(0, min_i (offset_i - n_i . center))`` of the reference polygon; 0 where empty."""
+    poly, _ = library(case)
+    for k, want in enumerate(reference(case)):
+        p = want.polygon
+        expected = 0.0 if p.empty else max(0.0, p.margin(want.center))
+        helpers.assert_close(poly.inradius[k], expected, 1e-9, atol=1e-12 * p.scale, err_msg=f"posture {k}")
+        if expected > 0:  # another way: the nearest edge segment
+            helpers.assert_close(poly.inradius[k], _segment_distance(p, want.center), 1e-9)
+
+
+@pytest.mark.parametrize("case", CASES, ids=_ids(CASES))
+def test_zero_margin_is_the_distance_from_zero_force_to_the_boundary(case):
+    poly, _ = library(case)
+    for k, want in enumerate(reference(case)):
+        p = want.polygon
+        expected = 0.0 if p.empty else max(0.0, p.margin(np.zeros(2)))
+        helpers.assert_close(poly.zero_margin[k], expected, 1e-9, atol=1e-12 * p.scale, err_msg=f"posture {k}")
+        if expected > 0:
+            helpers.assert_close(poly.zero_margin[k], _segment_distance(p, np.zeros(2)), 1e-9)
+
+
+def _nearest_side(poly, k, x):
+    """Which half of the library's facet list (``+`` the first, ``-`` the second) is nearest ``x``."""
+    dist = np.where(np.isfinite(poly.offsets[k]), poly.offsets[k] - poly.normals[k] @ x, np.inf)
+    return "-" if np.argmin(dist) >= dist.size // 2 else "+"
+
+
+def test_the_cases_reach_every_regime_of_the_inradius_and_the_zero_margin():
+    """The seeds above are chosen so that the tests above see: the nearest facet on each side of
+    the facet pairs (for the centre of a redundant arm and for zero force, inside), zero force
+    outside, a redundant arm's centre outside a non-empty polygon, and empty polygons."""
+    seen = set()
+    for case in CASES:
+        poly, _ = library(case)
+        for k, want in enumerate(reference(case)):
+            p = want.polygon
+            if p.empty:
+                seen.add("empty")
+                continue
+            assert abs(p.margin(want.center)) > 1e-6 * p.scale and abs(p.margin(np.zeros(2))) > 1e-6 * p.scale
+            if p.margin(np.zeros(2)) < 0:
+                seen.add("zero outside")
+            else:
+                seen.add("zero inside, nearest " + _nearest_side(poly, k, np.zeros(2)))
+            if case.n == 3:
+                if p.margin(want.center) < 0:
+                    assert want.ellipse_empty
+                    seen.add("center outside")
+                else:
+                    seen.add("center inside, nearest " + _nearest_side(poly, k, want.center))
+    assert seen == {
+        "empty",
+        "zero outside",
+        "zero inside, nearest +",
+        "zero inside, nearest -",
+        "center outside",
+        "center inside, nearest +",
+        "center inside, nearest -",
+    }, seen
+
+
+# ------------------------------------------------------------------ and the ellipse
+
+
+def _support(center, shape, d):
+    return d @ center + np.sqrt(np.einsum("di,ij,dj->d", d, shape, d))
+
+
+@pytest.mark.parametrize("case", CASES, ids=_ids(CASES))
+def test_ellipse_lies_inside_the_polytope_and_a_square_arms_touches_it(case):
+    """Every true edge's support ``n . c + sqrt(n^T S n)`` is at most its offset (1e-9 relative), so
+    ``w_m <= inradius``; a square arm's ellipse, the image of the inscribed torque ellipse, touches."""
+    poly, ime = library(case)
+    for k, want in enumerate(reference(case)):
+        p = want.polygon
+        if bool(ime.empty[k]):
+            assert want.ellipse_empty and float(ime.w_m[k]) == 0.0
+            continue
+        support = _support(ime.center[k], ime.shape_matrix[k], p.normals)
+        assert np.all(support <= p.offsets + 1e-9 * p.scale), k
+        assert float(ime.w_m[k]) <= float(poly.inradius[k]) * (1 + 1e-12), k
+        if case.n == 2:
+            ratio = (support - p.normals @ ime.center[k]) / (p.offsets - p.normals @ ime.center[k])
+            np.testing.assert_allclose(np.max(ratio), 1.0, rtol=0, atol=1e-9)
 
 
 def test_paper_simulation_polytope_is_the_hexagon_through_Q_inverse():
     """Section III: qd = 0, horizontal plane, Mp = 0.5 kg: F_bias = 0 and the polytope is Q^-1 Z."""
     arm = jaxime.PlanarArm.paper_simulation()
-    act = jaxime.Actuation.biarticular()
-    q = jnp.asarray([[0.5, 1.5], [1.0, 1.0], [-0.3, 2.2], [0.8, 0.6]])
-    poly = force_polytope(arm, act, q, None, jnp.full(4, 2.0))
+    a, lim = np.array([[1.0, 0, 1], [0, 1, 1]]), np.full(3, 2 / 3)
+    act = jaxime.Actuation.create(a, lim)
+    q = np.tile([[0.5, 1.5], [1.0, 1.0], [-0.3, 2.2], [0.8, 0.6]], (2, 1))
+    poly = _numpy(jaxime.force_polytope(arm, act, jnp.asarray(q), jnp.zeros(q.shape), jnp.full(BATCH, 2.0)))
     rarm = ref.Arm(np.ones(2), np.array([1.0, 0.5]), np.full(2, 0.5), np.array([1.0, 0.5]) / 12, np.zeros(2))
-    a = np.array([[1.0, 0, 1], [0, 1, 1]])
-    lim = np.full(3, 2 / 3)
+    np.testing.assert_array_equal(poly.bias, 0.0)
     for k in range(4):
-        hull = ref.force_polytope(ref.dynamics(rarm, np.asarray(q[k])), a, -lim, lim, 2.0)[0]
-        got = helpers.drop_collinear(_get(poly, "vertices")[k], 1e-12)
+        hull = ref.force_polytope(ref.dynamics(rarm, q[k]), a, -lim, lim, 2.0)[0]
+        got = helpers.drop_collinear(poly.vertices[k], 1e-12)
         assert len(got) == 6
         assert helpers.same_cyclic_polygon(got, hull, atol=1e-9 * np.max(np.abs(hull)))
 
 
-# ------------------------------------------------------------- redundant arm
+# ------------------------------------------------------------------ support
 
 
-def _redundant_inputs(seed, kind, bias_scale=0.1):
-    """A 3-link arm with a 3x4 alignment; ``bias_scale`` shrinks gravity and speeds so that
-    F_bias is a feasible force (inside the slice)."""
-    rng = np.random.default_rng(seed)
-    params = helpers.random_arm_params(rng, 3)
-    params["gravity"] = params["gravity"] * bias_scale
-    a = helpers.random_alignment(rng, 3, 4)
-    lo, hi = helpers.random_limits(rng, 4, kind)
-    lo, hi = lo / bias_scale**0.5, hi / bias_scale**0.5
-    q = np.stack([helpers.random_regular_posture(rng, 3) for _ in range(4)])
-    qd = rng.normal(size=(4, 3)) * bias_scale
+@pytest.mark.parametrize("case", [SQUARE[1], REDUNDANT[1]], ids=_ids([SQUARE[1], REDUNDANT[1]]))
+def test_polytope_support_is_the_largest_vertex_along_the_direction(case):
+    """``polytope_support(poly, d) = max_k d . vertex_k`` over the ``count`` vertices, ``-inf`` where
+    empty; directions ``(D, 1, 2)`` broadcast against the batch ``(8,)``."""
+    poly, _ = library(case)
+    got = np.asarray(
+        jax.jit(jaxime.polytope_support)(jax.tree_util.tree_map(jnp.asarray, poly), jnp.asarray(DIRECTIONS[:, None, :]))
+    )
+    assert got.shape == (len(DIRECTIONS), BATCH)
+    for k, want in enumerate(reference(case)):
+        if want.polygon.empty:
+            np.testing.assert_array_equal(got[:, k], -np.inf)
+        else:
+            np.testing.assert_allclose(
+                got[:, k], want.polygon.support(DIRECTIONS), rtol=0, atol=1e-9 * want.polygon.scale
+            )
+
+
+# ------------------------------------------------------------------ singular postures
+
+
+def _singular_case(gravity):
+    rng = np.random.default_rng(31)
+    params = helpers.random_arm_params(rng, 2, gravity)
+    a = helpers.random_alignment(rng, 2, 3)
+    lo, hi = helpers.random_limits(rng, 3, "asymmetric")
+    lo, hi = 10 * lo, 10 * hi
+    return params, a, lo, hi
+
+
+SINGULAR_Q = np.array([[0.7, 0.0], [-1.1, np.pi], [2.0, 2 * np.pi], [0.3, -np.pi]] * 2)
+SINGULAR_INV = np.array([0.0] * 4 + [2.0, 0.5, 1e-3, 7.0])
+
+
+def _singular(gravity):
+    params, a, lo, hi = _singular_case(gravity)
     arm = jaxime.PlanarArm.create(**params)
     act = jaxime.Actuation.create(a, lower=lo, upper=hi)
+    return _numpy(
+        jaxime.force_polytope(arm, act, jnp.asarray(SINGULAR_Q), jnp.zeros(SINGULAR_Q.shape), jnp.asarray(SINGULAR_INV))
+    )
+
+
+def _strip_limit(params, a, lo, hi, q, inv_mass):
+    """The polygons at ``q2 +- 1e-7``: their inradius, centre and zero margin along the strip's
+    normal ``p`` (perpendicular to the last link), which converge."""
+    arm, out = ref.Arm(**params), []
+    for delta in (1e-7, -1e-7):
+        qn = q + np.array([0.0, delta])
+        dyn = ref.dynamics(arm, qn)
+        *_, inradius = ref.force_polytope(dyn, a, lo, hi, inv_mass)
+        p = ref.perp(ref.e(qn.sum()))
+        out.append((inradius, p @ ref.square_center(dyn, a, lo, hi, inv_mass)))
+    return np.array(out)
+
+
+def test_singular_held_posture_is_an_unbounded_strip_as_wide_as_its_limit():
+    """The held end point at a stretched or folded arm: ``J^T`` has rank 1, so the polygon is a strip
+    along the arm; its inradius is the limit from nearby postures, and finite; no NaN anywhere."""
+    params, a, lo, hi = _singular_case(False)
+    poly = _singular(False)
+    for f in ("vertices", "normals", "offsets", "center", "bias", "inradius", "zero_margin"):
+        assert not np.any(np.isnan(getattr(poly, f))), f
+    np.testing.assert_array_equal(poly.unbounded, SINGULAR_INV == 0)
+    assert not np.any(poly.empty)
+    for k in range(4):
+        near = _strip_limit(params, a, lo, hi, SINGULAR_Q[k], 0.0)
+        np.testing.assert_allclose(poly.inradius[k], near[:, 0], rtol=1e-6)
+        along = ref.e(SINGULAR_Q[k].sum())  # the unbounded direction
+        support = np.asarray(
+            jaxime.polytope_support(jax.tree_util.tree_map(jnp.asarray, _at(poly, k)), jnp.asarray(along))
+        )
+        assert support == np.inf
+
+
+def test_singular_posture_with_a_finite_load_is_flat():
+    """A finite load at a singular posture: ``Q`` grows without bound along one direction, the
+    polygon collapses to a segment, the inradius and the zero margin are 0."""
+    poly = _singular(True)
+    for k in range(4, 8):
+        assert np.all(np.isfinite(poly.vertices[k])) and not bool(poly.unbounded[k])
+        assert poly.inradius[k] == 0.0 and poly.zero_margin[k] == 0.0
+        assert abs(helpers.signed_area(poly.vertices[k])) <= 1e-12 * np.max(np.abs(poly.vertices[k])) ** 2
+
+
+@pytest.mark.xfail(
+    strict=True,
+    reason="library bug: at a singular held posture (square arm) the strip ignores the bias torque and the "
+    "zonotope's centre: center = bias = 0 and the offsets are those of b = 0, so zero_margin is wrong under "
+    "gravity, with motion or with asymmetric bounds (see the report)",
+)
+def test_singular_held_strip_is_where_its_limit_is_under_gravity():
+    """Under gravity and asymmetric bounds the strip's midline ``p . center`` and the zero margin are
+    the limits from nearby postures."""
+    params, a, lo, hi = _singular_case(True)
+    poly = _singular(True)
+    for k in range(4):
+        near = _strip_limit(params, a, lo, hi, SINGULAR_Q[k], 0.0)
+        p = ref.perp(ref.e(SINGULAR_Q[k].sum()))
+        np.testing.assert_allclose(poly.inradius[k], near[:, 0], rtol=1e-6)
+        np.testing.assert_allclose(p @ poly.center[k], near[:, 1], rtol=1e-6)
+        zero = max(0.0, float(np.mean(near[:, 0])) - abs(float(np.mean(near[:, 1]))))
+        np.testing.assert_allclose(poly.zero_margin[k], zero, rtol=1e-6, atol=1e-9)
+
+
+# ------------------------------------------------------------------ batching
+
+
+def test_batch_shapes_broadcast_like_extended_ime():
+    """A posture ``()`` against loads ``(3, 1)`` and postures ``(1, 2)``: the batch ``(3, 2)``."""
+    case = SQUARE[1]
+    params, a, lo, hi, q, qd = inputs(case)
+    arm = jaxime.PlanarArm.create(**params)
+    act = jaxime.Actuation.create(a, lower=lo, upper=hi)
+    loads = np.array([0.0, 0.5, 3.0])[:, None]
+    poly = _numpy(
+        jaxime.force_polytope(arm, act, jnp.asarray(q[None, :2]), jnp.asarray(qd[None, :2]), jnp.asarray(loads))
+    )
+    assert (
+        poly.vertices.shape == (3, 2, 2 * case.m, 2)
+        and poly.inradius.shape == (3, 2)
+        and poly.center.shape == (3, 2, 2)
+    )
     rarm = ref.Arm(**params)
-    refs = [ref.force_polytope_slice(ref.dynamics(rarm, q[k], qd[k]), a, lo, hi, INV_MASSES[k]) for k in range(4)]
-    return params, a, lo, hi, q, qd, arm, act, refs
-
-
-def _check_slice(poly, ref_poly):
-    verts, count = np.asarray(poly.vertices), int(poly.count)
-    normals, offsets = np.asarray(poly.normals), np.asarray(poly.offsets)
-    hull, rn, ro, rr = ref_poly
-    scale = np.max(np.abs(hull))
-    got = helpers.drop_collinear(verts[:count], 1e-12 * scale)
-    assert helpers.signed_area(got) > 0
-    assert helpers.same_cyclic_polygon(got, hull, atol=1e-9 * scale), (got, hull)
-    np.testing.assert_array_equal(verts[count:], np.broadcast_to(verts[0], verts[count:].shape))
-    ok = np.linalg.norm(normals, axis=-1) > 0
-    assert np.all(verts[:count] @ normals[ok].T <= offsets[ok] + 1e-9 * scale)
-    helpers.assert_close(float(poly.inradius), rr, 1e-9, atol=1e-12 * scale)
-
-
-@pytest.mark.parametrize("seed,kind", [(7, "symmetric"), (8, "asymmetric"), (9, "one-sided")])
-def test_redundant_polytope_is_the_brute_force_slice(seed, kind):
-    params, a, lo, hi, q, qd, arm, act, refs = _redundant_inputs(seed, kind)
-    for k in range(4):
-        poly = force_polytope(arm, act, jnp.asarray(q[k]), jnp.asarray(qd[k]), float(INV_MASSES[k]))
-        _check_slice(poly, refs[k])
-
-
-def test_redundant_polytope_batches_like_single_postures():
-    params, a, lo, hi, q, qd, arm, act, refs = _redundant_inputs(7, "symmetric")
-    poly = force_polytope(arm, act, jnp.asarray(q), jnp.asarray(qd), jnp.asarray(INV_MASSES))
-    assert poly.vertices.shape[:1] == (4,) and poly.inradius.shape == (4,)
-    for k in range(4):
-        _check_slice(jax_tree_index(poly, k), refs[k])
-
-
-def jax_tree_index(tree, k):
-    return jax.tree_util.tree_map(lambda x: x[k], tree)
-
-
-def test_redundant_polytope_vertices_are_in_cyclic_order_when_the_bias_is_infeasible():
-    """One-sided (pull-only) bounds put F_bias on or outside the polygon; the vertices must still run ccw."""
-    rng = np.random.default_rng(7)
-    params = helpers.random_arm_params(rng, 3)
-    a = helpers.random_alignment(rng, 3, 4)
-    lo, hi = np.zeros(4), np.full(4, 1.0)
-    arm = jaxime.PlanarArm.create(**params)
-    act = jaxime.Actuation.create(a, lower=lo, upper=hi)
-    helpers.random_regular_posture(rng, 3), rng.normal(size=3)  # skip one draw: the second posture is the case
-    q, qd = helpers.random_regular_posture(rng, 3), rng.normal(size=3)
-    poly = force_polytope(arm, act, jnp.asarray(q), jnp.asarray(qd), 2.0)
-    want = ref.force_polytope_slice(ref.dynamics(ref.Arm(**params), q, qd), a, lo, hi, 2.0)
-    assert want[3] == 0.0  # F_bias is a vertex: zero torque is a corner of Z
-    _check_slice(poly, want)
-
-
-def test_redundant_ellipse_at_rest_without_gravity_lies_inside_the_slice():
-    """b = 0 and symmetric bounds: every force of the ellipse needs a torque inside the torque ellipse, so inside Z."""
-    rng = np.random.default_rng(10)
-    params = helpers.random_arm_params(rng, 3, gravity=False)
-    a = helpers.random_alignment(rng, 3, 4)
-    lo, hi = helpers.random_limits(rng, 4, "symmetric")
-    arm = jaxime.PlanarArm.create(**params)
-    act = jaxime.Actuation.create(a, lower=lo, upper=hi)
-    for k in range(4):
-        q = helpers.random_regular_posture(rng, 3)
-        d = ref.dynamics(ref.Arm(**params), q)
-        hull, normals, offsets, rr = ref.force_polytope_slice(d, a, lo, hi, INV_MASSES[k])
-        ime = jaxime.extended_ime(arm, act, jnp.asarray(q), None, float(INV_MASSES[k]))
-        poly = force_polytope(arm, act, jnp.asarray(q), None, float(INV_MASSES[k]))
-        center, shape = np.asarray(ime.center), np.asarray(ime.shape_matrix)
-        support = np.sqrt(np.einsum("fi,ij,fj->f", normals, shape, normals))
-        assert np.all(support + normals @ center <= offsets + 1e-9 * np.max(np.abs(hull)))
-        assert float(ime.w_m) <= float(poly.inradius) * (1 + 1e-12)
-        helpers.assert_close(float(poly.inradius), rr, 1e-9)
+    for i in range(3):
+        for k in range(2):
+            dyn = ref.dynamics(rarm, q[k], qd[k])
+            hull, *_, inradius = ref.force_polytope(dyn, a, lo, hi, loads[i, 0])
+            got = helpers.drop_collinear(poly.vertices[i, k], 1e-12 * np.max(np.abs(hull)))
+            assert helpers.same_cyclic_polygon(got, hull, atol=1e-9 * np.max(np.abs(hull)))
+            helpers.assert_close(poly.inradius[i, k], inradius, 1e-9)

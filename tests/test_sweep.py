@@ -31,7 +31,7 @@ def _in_memory(axes):
 
 
 @pytest.mark.parametrize("sizes", [(97,), (13, 29), (7, 5, 11)])
-@pytest.mark.parametrize("chunk", [1, 64, 1000, 5000])
+@pytest.mark.parametrize("chunk", [1, 64, 5000])  # one point per block, blocks that do not divide the grid, one block
 def test_chunked_reductions_equal_the_in_memory_result(sizes, chunk, rng):
     axes = [jnp.asarray(np.sort(rng.uniform(-2, 2, n))) for n in sizes]
     shape, want, grid = _in_memory(axes)
@@ -67,11 +67,11 @@ def test_planar2_indices_over_posture_and_load_axes():
         return {"w_m": r.w_m, "w_r": r.w_r}
 
     out = jaxime.sweep(fn, (th, th, masses), chunk=500)
-    full = jaxime.extended_ime(
-        arm, act, jnp.stack(jnp.meshgrid(th, th, indexing="ij"), -1), inv_mass=masses[:, None, None]
-    )
+    # the whole grid in memory (test_planar2.py checks the closed form against extended_ime)
+    grid = jnp.stack(jnp.meshgrid(th, th, masses, indexing="ij"), -1)  # (q1, q2, inv_mass, 3)
+    full = jaxime.planar2_indices(arm, act, grid[..., :2], grid[..., 2])
     for name in ("w_m", "w_r"):
-        v = np.moveaxis(np.asarray(getattr(full, name)), 0, -1)  # (q1, q2, inv_mass)
+        v = np.asarray(getattr(full, name))
         np.testing.assert_allclose(out[name].max, v.max(), rtol=1e-12)
         np.testing.assert_allclose(out[name].mean, v.mean(), rtol=1e-12)
         np.testing.assert_allclose(v[tuple(np.asarray(out[name].argmax))], v.max(), rtol=1e-12)
@@ -128,13 +128,11 @@ _SHARDED = textwrap.dedent(
 
     red = ("min", "max", "mean", "argmin", "argmax")
     one = jaxime.sweep(fn, axes, chunk=700, reductions=red, devices=jax.devices()[:1])
-    four = jaxime.sweep(fn, axes, chunk=175, reductions=red)
-    odd = jaxime.sweep(fn, axes, chunk=61, reductions=red)
+    four = jaxime.sweep(fn, axes, chunk=175, reductions=red)  # 4 x 175 points a step: the last step is partial
     for name in one:
         for key in red + ("argmin_point", "argmax_point"):
             a = np.asarray(getattr(one[name], key))
-            for other in (four, odd):
-                np.testing.assert_allclose(np.asarray(getattr(other[name], key)), a, rtol=1e-13, atol=0, err_msg=name + " " + key)
+            np.testing.assert_allclose(np.asarray(getattr(four[name], key)), a, rtol=1e-13, atol=0, err_msg=name + " " + key)
     mesh = jax.sharding.Mesh(np.array(jax.devices()), ("points",))
     txt = _sweep._sweep_jit.lower(axes, fn=fn, shape=(37, 53, 3), chunk=175, steps=9, reductions=tuple(sorted(red)), mesh=mesh).compile().as_text()
     assert "all-reduce" in txt, "the block was not split over the devices"

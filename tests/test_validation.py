@@ -216,3 +216,83 @@ def test_more_task_axes_than_joints_raises():
 
 def test_zonotope_vertices_need_two_joints():
     _raises(ValueError, "alignment", jaxime.core.zonotope_vertices, jaxime.Actuation.conventional((1.0, 1.0, 1.0)))
+
+
+# ------------------------------------------------------------ readings and the polytope
+
+
+@pytest.mark.parametrize("fn", ["extended_ime", "extended_ime_acceleration", "force_polytope", "acceleration_polytope"])
+def test_unknown_redundancy_raises_naming_the_argument(arm_act, fn):
+    arm, act = arm_act
+    _raises(ValueError, "redundancy", getattr(jaxime, fn), arm, act, [0.1, 0.2], redundancy="pseudo-inverse")
+
+
+def test_force_polytope_of_a_spatial_task_raises_naming_the_jacobian():
+    """The exact polytope here is planar (m = 2); a 3-D task space is refused before any work."""
+    dyn = jaxime.Dynamics(jnp.ones((3, 3)) + jnp.eye(3), jnp.zeros(3), jnp.eye(3), jnp.zeros(3), jnp.zeros(3))
+    act = jaxime.Actuation.conventional((1.0, 1.0, 1.0))
+    for fn in (jaxime.force_polytope_from_dynamics, jaxime.acceleration_polytope_from_dynamics):
+        with pytest.raises(ValueError) as info:
+            fn(dyn, act)
+        assert "jacobian" in str(info.value) or "m = 3" in str(info.value), str(info.value)
+
+
+# ------------------------------------------------------------------ the front door
+
+FRONT_DOOR = (
+    "Actuation",
+    "Dynamics",
+    "ExtendedIME",
+    "Planar2Indices",
+    "PlanarArm",
+    "Polytope",
+    "SweepResult",
+    "TorqueEllipse",
+    "acceleration_polytope",
+    "acceleration_polytope_from_dynamics",
+    "compensation_factor",
+    "dynamics",
+    "ellipse_support",
+    "extended_ime",
+    "extended_ime_acceleration",
+    "extended_ime_acceleration_from_dynamics",
+    "extended_ime_from_dynamics",
+    "force_polytope",
+    "force_polytope_from_dynamics",
+    "planar2_indices",
+    "polytope_support",
+    "sweep",
+    "torque_ellipse",
+)
+
+
+def test_front_door_holds_the_core_names_and_each_resolves():
+    assert set(FRONT_DOOR) <= set(jaxime.__all__)
+    for name in jaxime.__all__:
+        assert not name.startswith("_") and getattr(jaxime, name) is not None, name
+
+
+@pytest.mark.parametrize(
+    "name,home",
+    [
+        ("forward_kinematics", "planar"),
+        ("jacobian", "planar"),
+        ("mass_matrix", "planar"),
+        ("generators", "core"),
+        ("torque_center", "core"),
+        ("zonotope_vertices", "core"),
+    ],
+)
+def test_moved_names_live_in_their_subpackage_not_at_the_top(name, home):
+    assert callable(getattr(getattr(jaxime, home), name))
+    assert name not in jaxime.__all__
+    with pytest.raises(AttributeError, match=name):
+        getattr(jaxime, name)
+
+
+@pytest.mark.parametrize("name", ["planar2_polytope", "ForcePolytope"])
+def test_removed_names_are_gone(name):
+    """``planar2_polytope`` duplicated ``force_polytope``; ``ForcePolytope`` is ``Polytope``."""
+    with pytest.raises(AttributeError, match=name):
+        getattr(jaxime, name)
+    assert not hasattr(jaxime.planar, name) and not hasattr(jaxime.core, name)
