@@ -28,6 +28,8 @@ import numpy as np
 
 DEFAULT_SIZES = {
     "cpu": dict(
+        poly3=4096,
+        pyc3=200,
         copy=1 << 26,
         grid2=1024,
         scat2=1 << 20,
@@ -44,6 +46,8 @@ DEFAULT_SIZES = {
         sweep=1e8,
     ),
     "gpu": dict(
+        poly3=1 << 20,
+        pyc3=200,
         copy=1 << 28,
         grid2=16384,
         scat2=1 << 28,
@@ -60,6 +64,8 @@ DEFAULT_SIZES = {
         sweep=1e9,
     ),
     "quick": dict(
+        poly3=256,
+        pyc3=20,
         copy=1 << 20,
         grid2=128,
         scat2=1 << 14,
@@ -76,7 +82,7 @@ DEFAULT_SIZES = {
         sweep=1e5,
     ),
 }
-WORKLOADS = ("bandwidth", "ime2", "ime3", "polytope2", "grad", "mjx", "optimize", "sweep")
+WORKLOADS = ("bandwidth", "ime2", "ime3", "polytope2", "polytope3", "grad", "mjx", "optimize", "sweep")
 
 
 # --------------------------------------------------------------------------- timing
@@ -232,8 +238,10 @@ def _row(rows, workload, impl, count, unit, t, note="", baseline=False, extrapol
 def _print_row(r):
     peak = "" if r["peak_bytes"] is None else f"{r['peak_bytes'] / 2**20:9.1f}"
     comp = "" if r["compile_s"] is None else f"{r['compile_s']:7.2f}"
+    first = "" if r.get("first_run_s") is None else f"{r['first_run_s']:7.3f}"
     print(
-        f"  {r['workload']:<14} {r['impl']:<36} {r['count']:>12,d} {r['rate']:>11.3e} {comp:>8} {peak:>10}  {r['note']}",
+        f"  {r['workload']:<14} {r['impl']:<36} {r['count']:>12,d} {r['rate']:>11.3e} {comp:>8} {first:>8} {peak:>10}  "
+        f"{r['note']}",
         flush=True,
     )
 
@@ -550,6 +558,63 @@ def polytope2(rows, cfg, jnp, jax, jaxime):
     _pycapacity(rows, cfg, jaxime, "polytope2", n * n, polytope=True)
 
 
+def _arm7(jaxime, dtype, n, seed=0):
+    """``(dyn, effort, name)``: ``n`` postures of the Panda (``example_robot``), else a random 7-DOF ``Dynamics``."""
+    rng = np.random.default_rng(seed)
+    try:
+        import jaxime.models
+
+        arm = jaxime.models.ChainArm.from_urdf(jaxime.models.example_robot("panda"), link="panda_hand_tcp", axes="xyz")
+        lo, hi = np.asarray(arm.joint_ranges, float).T
+        q = lo + (hi - lo) * rng.random((n, 7))
+        dyn = arm.dynamics(q)
+        effort = np.asarray(arm.effort, float)
+        name = "Panda (example-robot-data)"
+    except (ImportError, ValueError):
+        J = rng.normal(size=(n, 3, 7)) * 0.3
+        dyn = jaxime.Dynamics.create(J, bias=rng.normal(size=(n, 7)) * 5.0)
+        effort = rng.uniform(10.0, 80.0, 7)
+        name = "random 7-DOF Dynamics"
+    dyn = jaxime.Dynamics.create(np.asarray(dyn.jacobian, dtype), bias=np.asarray(dyn.bias, dtype))
+    return dyn, effort, name
+
+
+def polytope3(rows, cfg, jnp, jax, jaxime):
+    """The exact 3-D force polytope of a 7-DOF box-actuated arm (case (b): ``A = I``, effort limits,
+    held end point, gravity torque as the bias), batched on the device, against pycapacity's
+    ``robot.force_polytope`` one posture at a time on the same ``J`` and bias."""
+    n = cfg.sizes["poly3"]
+    dyn, effort, name = _arm7(jaxime, cfg.np_dtype, n)
+    e = effort.astype(cfg.np_dtype)
+    act = jaxime.Actuation.create(np.eye(7, dtype=cfg.np_dtype), lower=-e, upper=e)
+
+    def full(J, bias):
+        p = jaxime.force_polytope_from_dynamics(jaxime.Dynamics.create(J, bias=bias), act, 0.0)
+        return p.vertices, p.vertex_mask, p.normals, p.offsets, p.inradius
+
+    def inradius(J, bias):
+        return jaxime.force_polytope_from_dynamics(jaxime.Dynamics.create(J, bias=bias), act, 0.0).inradius
+
+    args = (jnp.asarray(dyn.jacobian), jnp.asarray(dyn.bias))
+    t = _time_jax(full, args, cfg.repeat)
+    note = f"{name}, {n} postures, held, gravity bias"
+    _row(rows, "polytope3", "jaxime force polytope 3-D (V+H+r)", n, "postures", t, note, baseline=True)
+    t = _time_jax(inradius, args, cfg.repeat)
+    note = "the same, inradius only"
+    _row(rows, "polytope3", "jaxime force polytope 3-D (inradius)", n, "postures", t, note)
+    try:
+        import pycapacity.robot as pyc
+    except ImportError:
+        print(f"  {'polytope3':<14} pycapacity not installed: skipped")
+        return
+    k = min(n, cfg.sizes["pyc3"])
+    J, bias = np.asarray(dyn.jacobian, np.float64)[:k], np.asarray(dyn.bias, np.float64)[:k]
+    fn = lambda: [pyc.force_polytope(J[i], effort, -effort, bias[i]) for i in range(k)]  # noqa: E731
+    t = _time_numpy(fn, max(1, cfg.repeat // 2))
+    note = f"{name}, vertices only, float64, {k} postures (rate applies to any count)"
+    _row(rows, "polytope3", "pycapacity force_polytope loop", k, "postures", t, note, extrapolated=True)
+
+
 def grad(rows, cfg, jnp, jax, jaxime):
     arm, act = jaxime.PlanarArm.paper_simulation(dtype=cfg.dtype), jaxime.Actuation.biarticular(dtype=cfg.dtype)
     n = cfg.sizes["grad2"]
@@ -707,7 +772,10 @@ def sweep(rows, cfg, jnp, jax, jaxime):
     t = _time_numpy(run, max(1, min(3, cfg.repeat // 2)))
     t.update(compile_s=max(first - t["best_s"], 0.0), first_run_s=first, peak_bytes=None)
     w = out["w_m"]
-    note = f"{n}x{n}x{km} (q1, q2, inv_mass), chunk {chunk} x {len(jax.devices())} device(s); max w_m {float(w.max):.4f} at {np.asarray(w.argmax_point).round(3).tolist()}"
+    note = (
+        f"{n}x{n}x{km} (q1, q2, inv_mass), chunk {chunk} x {len(jax.devices())} device(s); "
+        f"max w_m {float(w.max):.4f} at {np.asarray(w.argmax_point).round(3).tolist()}"
+    )
     _row(rows, "sweep", "jaxime.sweep planar2 (min/max/mean/argmax)", n * n * km, "postures", t, note, baseline=True)
 
 
@@ -778,10 +846,12 @@ def run(args):
         raise ValueError(f"--only: unknown workload(s) {bad}; expected some of {', '.join(WORKLOADS)}")
     machine = _machine(jax)
     print(
-        f"jaxime benchmark on {machine['device_count']} x {machine['platform']} {machine['device_kind']} ({machine['cpu_count']} CPU cores), jax {machine['jax']}, {args.dtype}"
+        f"jaxime benchmark on {machine['device_count']} x {machine['platform']} {machine['device_kind']} "
+        f"({machine['cpu_count']} CPU cores), jax {machine['jax']}, {args.dtype}"
     )
     print(
-        f"  {'workload':<14} {'implementation':<36} {'count':>12} {'per second':>11} {'compile':>8} {'peak MiB':>10}  note"
+        f"  {'workload':<14} {'implementation':<36} {'count':>12} {'per second':>11} {'compile':>8} {'first':>8} "
+        f"{'peak MiB':>10}  note"
     )
     rows = []
     t_start = time.perf_counter()

@@ -49,7 +49,7 @@ def enable_compilation_cache(path=None):
 
     Example:
       >>> import jaxime
-      >>> jaxime.enable_compilation_cache()  # doctest: +SKIP
+      >>> jaxime.enable_compilation_cache()  # switches a process-wide JAX setting on  # doctest: +SKIP
       '/home/me/.cache/jaxime/jax'
     """
     folder = cache_dir(path)

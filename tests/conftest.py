@@ -4,9 +4,15 @@ Strict dtype promotion is on: the library must not rely on implicit promotion
 (it passes under it; see the report in the commit that added this).
 """
 
+import os
+
 import jax
 import numpy as np
 import pytest
+
+# Commands run in-process (``jaxime.cli.main``, ``reproduce``) would switch JAX's persistent
+# compilation cache on for the whole test process; the tests of the cache run in child processes.
+os.environ["JAXIME_CACHE_DIR"] = "off"
 
 jax.config.update("jax_enable_x64", True)
 jax.config.update("jax_numpy_dtype_promotion", "strict")

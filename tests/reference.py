@@ -796,6 +796,21 @@ def slice_ellipse(Qm, b, A, lo, hi, weighting="min-norm", c=None):
     r2 = float(np.sum((W @ (Qm @ x0 + d)) ** 2))
     K = Qm.T @ E @ Qm
     empty = r2 >= 1
+    if not empty and np.linalg.matrix_rank(W @ Qm) == Qm.shape[1]:
+        # The indices from the singular values of W Qm: accurate to eps relative where the
+        # eigenvalues of K (or of its inverse) lose eps / s_min^2 near a singular posture.
+        sv = np.linalg.svd(W @ Qm, compute_uv=False)  # descending
+        sigma = sv / np.sqrt(1 - r2)
+        semi = 1 / sigma  # ascending
+        shape = np.linalg.inv(K) * (1 - r2)
+        return Ellipse(K / (1 - r2), shape, x0, r2, False, c, sigma, float(np.prod(semi)), float(semi[0]), float(semi[0] / semi[-1]))
+    if not empty and np.linalg.matrix_rank(W @ Qm) < Qm.shape[1]:
+        # A rank-deficient Qm (a singular held posture): a strip, unbounded along Qm's null space.
+        lam, vec = np.linalg.eigh(K)
+        semi = np.sqrt((1 - r2) / lam[-1])
+        inf = np.full((len(x0),) * 2, np.inf)
+        m = len(x0)
+        return Ellipse(K / (1 - r2), inf, x0, r2, False, c, np.array([np.sqrt(lam[-1] / (1 - r2))] + [0.0] * (m - 1)), np.inf, semi, 0.0)
     return _ellipse(None if empty else np.linalg.inv(K) * (1 - r2), x0, r2, empty, c)
 
 

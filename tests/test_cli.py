@@ -1047,19 +1047,67 @@ def test_eval_model_json_matches_the_library_in_float64(planar_model, capfd):
     assert "--q: expected 2 values, for the joints joint1, joint2" in capfd.readouterr().err
 
 
-def test_eval_model_in_three_axes_gives_the_ellipse_and_says_the_polytope_is_not_there(model_files, capsys):
-    path = model_files["spatial"]
-    out = cli_json(capsys, "eval", "--model", path, "--site", "hand", "--axes", "xyz", "--q", "0.3,-0.4,1.2")
-    ref = MujocoArm.from_mjcf(path, site="hand", axes="xyz").ime(jnp.array([0.3, -0.4, 1.2]))
+def _check_spatial_json(out, arm, q, inv_mass=0.0):
+    """The 3-axis JSON of ``jaxime eval``: the ellipse and the exact 3-D polytope in float64, as the library's."""
+    dyn, act = arm.evaluate(jnp.asarray(q))
+    ime = jaxime.extended_ime_from_dynamics(dyn, act, inv_mass)
+    poly = jaxime.force_polytope_from_dynamics(dyn, act, inv_mass)
     for field in ("w_v", "w_m", "w_r", "c_omp", "matrix", "center"):
-        close(out[field], getattr(ref, field), rtol=1e-9)
+        close(out[field], getattr(ime, field), rtol=1e-9)
     assert np.asarray(out["matrix"]).shape == (3, 3) and np.asarray(out["matrix"]).dtype == np.float64
-    assert "polytope_vertices" not in out and "two task axes" in out["notes"][0]
+    count = int(poly.count)
+    verts = np.asarray(out["polytope_vertices"])
+    assert verts.shape == (count, 3) and count >= 4 and verts.dtype == np.float64
+    close(verts, np.asarray(poly.vertices)[:count], rtol=1e-9, atol=1e-9)
+    normals, offsets = np.asarray(out["polytope_normals"]), np.asarray(out["polytope_offsets"])
+    assert normals.shape[1:] == (3,) and len(offsets) == len(normals) > 0
+    close(np.linalg.norm(normals, axis=1), 1.0)
+    scale = 1 + np.max(np.abs(verts))
+    assert np.all(verts @ normals.T <= offsets + 1e-9 * scale)  # every vertex inside every facet
+    close(out["inradius"], poly.inradius, rtol=1e-9)
+    assert "notes" not in out
+
+
+def test_eval_model_in_three_axes_gives_the_ellipse_and_the_exact_polytope(model_files, capsys):
+    path = model_files["spatial"]
+    q = [0.3, -0.4, 1.2]
+    out = cli_json(capsys, "eval", "--model", path, "--site", "hand", "--axes", "xyz", "--q", "0.3,-0.4,1.2")
+    _check_spatial_json(out, MujocoArm.from_mjcf(path, site="hand", axes="xyz"), q)
+    # The same end point named by its body ("fore", with the site's offset) gives the same sets.
+    by_body = cli_json(
+        capsys, "eval", "--model", path, "--body", "fore", "--point", "0.4,0,0", "--axes", "xyz", "--q", "0.3,-0.4,1.2"
+    )
+    close(by_body["polytope_vertices"], out["polytope_vertices"], rtol=1e-9, atol=1e-9)
+    # Infinity as Python's json writes it: w_v with the elbow straight (a singular posture, held).
+    argv = ["eval", "--model", path, "--site", "hand", "--axes", "xyz", "--q", "0.3,-0.4,0", "--json"]
+    code, text, err = cli(capsys, *argv)
+    assert code == 0, err
+    assert '"w_v": Infinity' in text and json.loads(text)["polytope_unbounded"] is True
     code, _, err = cli(capsys, "eval", "--model", path, "--site", "hand", "--axes", "xyzrx", "--q", "0.3,-0.4,1.2")
     assert_one_line_error(code, err, "--axes")
-    code, _, err = cli(capsys, "eval", "--model", path, "--site", "hand", "--q", "0.3,-0.4")
+    code, _, err = cli(capsys, "eval", "--model", path, "--site", "hand", "--axes", "xyz", "--q", "0.3,-0.4")
     assert_one_line_error(code, err, "--q")
     assert "yaw, pitch, elbow" in err
+    code, _, err = cli(capsys, "eval", "--model", path, "--site", "palm", "--axes", "xyz", "--q", "0.3,-0.4,1.2")
+    assert_one_line_error(code, err, "palm")
+    assert "hand" in err  # the names that exist
+    code, _, err = cli(capsys, "eval", "--model", path, "--body", "hand", "--axes", "xyz", "--q", "0.3,-0.4,1.2")
+    assert_one_line_error(code, err, "'hand'")
+    assert "upper" in err and "fore" in err
+
+
+def test_eval_urdf_panda_gives_the_exact_3d_polytope(capsys):
+    try:
+        path = jaxime.models.example_robot("panda")
+    except ImportError as e:
+        pytest.skip(str(e))
+    q = [0.1, -0.5, 0.2, -2.0, 0.1, 1.6, 0.7]
+    argv = ["eval", "--model", path, "--site", "panda_hand_tcp", "--axes", "xyz", "--q", ",".join(map(str, q))]
+    out = cli_json(capsys, *argv)
+    _check_spatial_json(out, MujocoArm.from_model(str(path), site="panda_hand_tcp", axes="xyz"), q)
+    code, _, err = cli(capsys, *argv[:-1], "0.1,0.2")
+    assert_one_line_error(code, err, "--q")
+    assert "expected 7 values" in err
 
 
 def test_eval_model_errors_are_one_line(planar_model, capsys):
@@ -1210,18 +1258,16 @@ def test_compilation_cache_folder_and_switch(monkeypatch, tmp_path):
 
 
 def test_enable_compilation_cache_caches_every_program(tmp_path):
-    import jax
-
-    names = (
-        "jax_compilation_cache_dir",
-        "jax_persistent_cache_min_compile_time_secs",
-        "jax_persistent_cache_min_entry_size_bytes",
+    # In a child process: once JAX's persistent cache is on in a process it stays on.
+    code = (
+        "import sys, jax, jaxime\n"
+        "folder = jaxime.enable_compilation_cache(sys.argv[1])\n"
+        "names = ('jax_compilation_cache_dir', 'jax_persistent_cache_min_compile_time_secs',"
+        " 'jax_persistent_cache_min_entry_size_bytes')\n"
+        "print(folder, *[getattr(jax.config, n) for n in names])\n"
     )
-    before = {n: getattr(jax.config, n) for n in names}
-    try:
-        assert jaxime.enable_compilation_cache(tmp_path / "c") == str(tmp_path / "c")
-        assert (tmp_path / "c").is_dir()
-        assert [getattr(jax.config, n) for n in names] == [str(tmp_path / "c"), 0.0, -1]
-    finally:
-        for n, v in before.items():
-            jax.config.update(n, v)
+    out = subprocess.run(
+        [sys.executable, "-c", code, str(tmp_path / "c")], capture_output=True, text=True, check=True
+    ).stdout.split()
+    assert out == [str(tmp_path / "c"), str(tmp_path / "c"), "0.0", "-1"]
+    assert (tmp_path / "c").is_dir()

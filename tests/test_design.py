@@ -84,7 +84,10 @@ def test_soft_minimum_lies_between_min_and_mean_and_tends_to_the_min():
     act = jaxime.Actuation.biarticular()
     q = jnp.asarray(task_postures(arm, jaxime.optim.region_points(REGION, 4)))
     w = np.asarray(jaxime.extended_ime(arm, act, q, inv_mass=2.0).w_m)
-    soft = [float(jaxime.optim.workspace_objective(arm, act, q, "worst", inv_mass=2.0, temperature=t)) for t in (1e-1, 1e-2, 1e-4)]
+    soft = [
+        float(jaxime.optim.workspace_objective(arm, act, q, "worst", inv_mass=2.0, temperature=t))
+        for t in (1e-1, 1e-2, 1e-4)
+    ]
     assert w.min() <= soft[0] <= w.mean() and soft[0] >= soft[1] >= soft[2]
     np.testing.assert_allclose(soft[2], w.min(), atol=1e-4 * np.log(w.size))
 
@@ -104,6 +107,8 @@ def test_designing_the_lengths_too_is_at_least_as_good():
     arm = jaxime.PlanarArm.paper_simulation()
     points = jaxime.optim.region_points(REGION, 4)
     split = jaxime.optim.design_actuation(arm, BI, 2.0, points=points, kind="worst", inv_mass=2.0, steps=300)
-    both = jaxime.optim.design_actuation(arm, BI, 2.0, points=points, kind="worst", inv_mass=2.0, steps=300, optimize_lengths=True)
+    both = jaxime.optim.design_actuation(
+        arm, BI, 2.0, points=points, kind="worst", inv_mass=2.0, steps=300, optimize_lengths=True
+    )
     assert abs(float(jnp.sum(both.lengths)) - 2.0) < 1e-12
     assert float(both.objective) >= float(split.objective) * (1 - 1e-3)

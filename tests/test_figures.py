@@ -15,8 +15,16 @@ import jaxime
 from jaxime import figures
 from jaxime.figures import _files, _reproduce
 
-SIM = {"lengths": np.array([1.0, 1.0]), "masses": np.array([1.0, 0.5]), "com": np.array([0.5, 0.5]), "inertia": np.array([1.0, 0.5]) / 12}
-CASES = {"conventional": (np.eye(2), np.ones(2)), "bi-articular": (np.array([[1.0, 0, 1], [0, 1, 1]]), np.full(3, 2 / 3))}
+SIM = {
+    "lengths": np.array([1.0, 1.0]),
+    "masses": np.array([1.0, 0.5]),
+    "com": np.array([0.5, 0.5]),
+    "inertia": np.array([1.0, 0.5]) / 12,
+}
+CASES = {
+    "conventional": (np.eye(2), np.ones(2)),
+    "bi-articular": (np.array([[1.0, 0, 1], [0, 1, 1]]), np.full(3, 2 / 3)),
+}
 
 
 def _ref_arm(gravity=(0.0, 0.0)):
@@ -77,7 +85,9 @@ def test_workspace_maps_reach_exactly_the_disc_and_hold_the_reference_values(tmp
         rows, cols = np.nonzero(ok)
         for k in rng.choice(len(rows), 4, replace=False):
             p = np.array([x[cols[k]], x[rows[k]]])
-            np.testing.assert_allclose(w_m[rows[k], cols[k]], _ref_indices(_ref_arm(), A, lim, _ik(p, 1), 2.0)[1], rtol=1e-9)
+            np.testing.assert_allclose(
+                w_m[rows[k], cols[k]], _ref_indices(_ref_arm(), A, lim, _ik(p, 1), 2.0)[1], rtol=1e-9
+            )
 
 
 def test_vertical_plane_margin_is_the_static_reference_about_zero_force(tmp_path, rng):
@@ -93,7 +103,9 @@ def test_vertical_plane_margin_is_the_static_reference_about_zero_force(tmp_path
                 q = _ik(np.array([x[cols[k]], x[rows[k]]]), 1)
                 # End point held, at rest: tau = J^T F + G; the distance from F = 0 to the polygon's edges.
                 _, _, offsets, _ = ref.force_polytope_slice(ref.dynamics(arm, q), A, -6 * lim, 6 * lim, 0.0)
-                np.testing.assert_allclose(margin[rows[k], cols[k]], max(0.0, float(np.min(offsets))), rtol=1e-9, atol=1e-12)
+                np.testing.assert_allclose(
+                    margin[rows[k], cols[k]], max(0.0, float(np.min(offsets))), rtol=1e-9, atol=1e-12
+                )
 
 
 def test_gradient_points_uphill_and_matches_central_differences(rng):
@@ -206,18 +218,25 @@ def test_load_fig5_titles_name_each_arm_from_its_actuation(tmp_path, captured):
         v = np.asarray(poly.vertices)[: int(poly.count)]  # the forces: the polygon's vertices
         panels.append(jaxime.sim.LoadFigure(v, np.asarray(poly.vertices), int(poly.count), np.asarray(ime.center), np.asarray(ime.shape_matrix),
                                             ("vertex",) * len(v), name))  # fmt: skip
-        rows.append(jaxime.sim.LoadRow(len(v), 0.0, 0.0, 0.0, 1.0, 0.0, 0, "paper-sim", "horizontal, at rest", name, "square"))
-    figures.load_forces_figure(jaxime.sim.LoadVerification(tuple(rows), 0.0, tuple(panels), ()), str(tmp_path / "load_fig5.png"))
+        rows.append(
+            jaxime.sim.LoadRow(len(v), 0.0, 0.0, 0.0, 1.0, 0.0, 0, "paper-sim", "horizontal, at rest", name, "square")
+        )
+    figures.load_forces_figure(
+        jaxime.sim.LoadVerification(tuple(rows), 0.0, tuple(panels), ()), str(tmp_path / "load_fig5.png")
+    )
     titles = [ax.get_title() for ax in captured["load_fig5.png"].axes if ax.get_title()]
-    assert titles == ["conventional arm: A = I, limits 1, 1 N m", "bi-articular arm: A = [[1, 0, 1], [0, 1, 1]], limits 2/3 N m each"]
+    assert titles == [
+        "conventional arm: A = I, limits 1, 1 N m",
+        "bi-articular arm: A = [[1, 0, 1], [0, 1, 1]], limits 2/3 N m each",
+    ]
 
 
-def _sensor_case(arm, act, q, ctrl, aname, pname):
+def _sensor_case(arm, act, q, theta, ctrl, aname, pname):
     """A :class:`jaxime.sim.SensorCase` as the simulation would give it, the readings at the vertices aimed at."""
     poly, ime = jaxime.force_polytope(arm, act, jnp.asarray(q)), jaxime.extended_ime(arm, act, jnp.asarray(q))
     d, n = ctrl.shape[0], len(q)
     zeros = np.zeros((d, 2))
-    return jaxime.sim.SensorCase(np.asarray(q), ctrl, zeros, zeros, np.zeros(d), np.zeros((d, n)), np.zeros((d, n)), np.zeros(d),
+    return jaxime.sim.SensorCase(np.asarray(q), np.asarray(theta), ctrl, zeros, zeros, np.zeros(d), np.zeros((d, n)), np.zeros((d, n)), np.zeros(d),
                                  np.zeros(d, bool), poly, ime, "paper-exp", aname, pname, "square")  # fmt: skip
 
 
@@ -226,17 +245,22 @@ def test_figs_10_and_11_plot_the_commands_that_maximise_each_directions_force(tm
     arm = jaxime.PlanarArm.paper_experiment()
     theta = 2 * np.pi * np.arange(directions) / directions
     sets, postures = jaxime.planar.experiment_actuations(), jaxime.planar.PAPER_POSTURES
-    cases = tuple(_sensor_case(arm, act, np.asarray(q), np.asarray(jaxime.sim.support_commands(arm, act, jnp.asarray(q), jnp.asarray(theta))), a, p)
+    cases = tuple(_sensor_case(arm, act, np.asarray(q), theta, np.asarray(jaxime.sim.support_commands(arm, act, jnp.asarray(q), jnp.asarray(theta))), a, p)
                   for a, act in sets.items() for p, q in postures.items())  # fmt: skip
     paths = figures.actuator_torques_figures(jaxime.sim.SensorCheck((), cases, 0.0), str(tmp_path))
     assert sorted(os.path.basename(p) for p in paths) == ["sensor_fig10.png", "sensor_fig11.png"]
     e = ref.Arm(np.array([0.165, 0.185]), np.array([0.72, 0.27]), np.zeros(2), np.zeros(2), np.zeros(2))
     u = np.stack([np.cos(theta), np.sin(theta)], 1)
-    for name, fig_sets in (("sensor_fig10.png", ["bi-articular 0.2/0.2/0.2", "big bi-articular 0.15/0.15/0.3"]), ("sensor_fig11.png", ["conventional 0.3/0.3"])):
+    for name, fig_sets in (
+        ("sensor_fig10.png", ["bi-articular 0.2/0.2/0.2", "big bi-articular 0.15/0.15/0.3"]),
+        ("sensor_fig11.png", ["conventional 0.3/0.3"]),
+    ):
         fig = captured[name]
         grid = np.array(fig.axes).reshape(-1, 3)  # rows: actuators, columns: the three postures
         for col, q in enumerate(postures.values()):
-            force_map = np.linalg.inv(ref.jacobian(e, np.asarray(q)).T)  # held end point, at rest, no gravity: F = J^-T A tau
+            force_map = np.linalg.inv(
+                ref.jacobian(e, np.asarray(q)).T
+            )  # held end point, at rest, no gravity: F = J^-T A tau
             for s, aname in enumerate(fig_sets):
                 act = sets[aname]
                 A, lo, hi = (np.asarray(x, float) for x in (act.alignment, act.lower, act.upper))
@@ -254,7 +278,9 @@ def test_figs_10_and_11_plot_the_commands_that_maximise_each_directions_force(tm
             A, lo, hi = (np.asarray(x, float) for x in (act.alignment, act.lower, act.upper))
             want = ref.force_polytope(ref.dynamics(e, np.asarray(q)), A, lo, hi, 0.0)[0]
             drawn = ax.lines[0].get_xydata()[:-1]
-            assert len(drawn) == len(want) and all(np.min(np.linalg.norm(want - v, axis=1)) < 1e-9 for v in drawn), pname
+            assert len(drawn) == len(want) and all(np.min(np.linalg.norm(want - v, axis=1)) < 1e-9 for v in drawn), (
+                pname
+            )
 
 
 def test_heatmap_pixels_show_low_and_high_where_the_values_are(tmp_path, captured):
@@ -315,7 +341,15 @@ def test_written_files_take_the_umask_mode_and_failed_writes_leave_nothing(tmp_p
 
 
 def test_json_writes_non_finite_numbers_as_numbers():
-    text = _files.to_json({"a": np.float64(np.inf), "b": [np.float32(1.5), -np.inf], "c": (1, np.int64(2)), "d": np.bool_(True), "e": jnp.asarray(2.0)})
+    text = _files.to_json(
+        {
+            "a": np.float64(np.inf),
+            "b": [np.float32(1.5), -np.inf],
+            "c": (1, np.int64(2)),
+            "d": np.bool_(True),
+            "e": jnp.asarray(2.0),
+        }
+    )
     assert '"inf"' not in text and "Infinity" in text
     assert json.loads(text) == {"a": np.inf, "b": [1.5, -np.inf], "c": [1, 2], "d": True, "e": 2.0}
 
@@ -364,3 +398,101 @@ def test_figures_compute_in_float32_when_x64_is_off(tmp_path):
     r = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=300, check=False)
     assert r.returncode == 0, r.stderr[-2000:]
     assert (tmp_path / "e.png").stat().st_size > 0
+
+
+# --------------------------------------------------------------------------- a spatial arm (issue 13, item 5)
+
+
+def _reproduce_step(name):
+    return next(s for s in _reproduce.STEPS if s[1].__name__ == name)
+
+
+def test_spatial_step_skips_with_a_one_line_note_without_example_robot_data(tmp_path, monkeypatch):
+    import jaxime.models
+
+    def missing(name):
+        raise ImportError("example_robot: 'example-robot-data' is not installed; pip install 'jaxime[robots]'")
+
+    monkeypatch.setattr(jaxime.models, "example_robot", missing)
+    monkeypatch.setattr(_reproduce, "STEPS", (_reproduce_step("_step_spatial"),))
+    numbers, failures = figures.reproduce(str(tmp_path), quick=True, log=lambda line: None)
+    assert failures == [] and "spatial" not in numbers
+    lines = [line for line in (tmp_path / "summary.md").read_text().splitlines() if "Panda" in line]
+    assert len(lines) == 1 and "skipped (optional packages not installed" in lines[0] and "jaxime[robots]" in lines[0]
+    assert not list(tmp_path.glob("spatial_*"))
+
+
+@pytest.fixture(scope="module")
+def panda():
+    try:
+        return figures.panda_arm()
+    except ImportError as e:
+        pytest.skip(str(e))
+
+
+def test_panda_polytope_figure_numbers_agree_with_the_slabs_of_j_and_gravity(tmp_path, panda):
+    r = figures.panda_polytopes_figure(str(tmp_path / "spatial_panda_polytopes.png"), panda)
+    data = json.loads((tmp_path / "spatial_panda_polytopes.json").read_text())
+    assert (tmp_path / "spatial_panda_polytopes.png").stat().st_size > 0 and set(data) == set(figures._spatial.POSTURES)
+    e = np.asarray(panda.effort)
+    for k, (name, row) in enumerate(data.items()):
+        # Recomputed from J and the gravity torque alone: the slabs |J[:, i] . F + g_i| <= e_i.
+        dyn = panda.dynamics(jnp.asarray([row["q_rad"]]))
+        J, g = np.asarray(dyn.jacobian[0]), np.asarray(dyn.bias[0])
+        norm = np.linalg.norm(J, axis=0)  # 0 for joint 7: the tool point lies on its axis
+        with np.errstate(divide="ignore"):
+            margins = np.minimum(e - g, e + g) / norm
+        assert row["zero_margin_N"] == pytest.approx(margins.min(), rel=1e-12)
+        assert row["limiting_joint"] == int(np.argmin(margins)) + 1
+        c, S = np.asarray(row["center_N"]), np.asarray(row["shape_matrix_N2"])
+        torque_c = J.T @ c + g
+        with np.errstate(divide="ignore"):
+            inradius = np.min(np.minimum(e - torque_c, e + torque_c) / norm)
+        assert row["inradius_N"] == pytest.approx(inradius, rel=1e-10)
+        # The ellipsoid is inside every slab (exactly, through its support along each slab's normal)...
+        assert np.all(np.abs(torque_c) + np.sqrt(np.einsum("ki,ij,kj->k", J.T, S, J.T)) <= e * (1 + 1e-12))
+        # ...and so below the polytope's support along random directions (the figure's slack).
+        d = np.random.default_rng(k).normal(size=(500, 3))
+        d /= np.linalg.norm(d, axis=1, keepdims=True)
+        gap = figures._spatial.support_gap(r.vertices[k], r.vertex_mask[k], c, S, d)
+        assert gap.min() >= -1e-9 and row["ellipsoid_slack_N"] >= -1e-9
+        end = np.asarray(panda.point_position(jnp.asarray(row["q_rad"])))
+        np.testing.assert_allclose(row["end_point_m"], end, atol=1e-12)
+
+
+def test_polytope_faces_close_a_cube(tmp_path):
+    v = np.array([[x, y, z] for x in (-1.0, 2.0) for y in (-1.0, 1.0) for z in (-3.0, 1.0)])
+    n = np.concatenate([np.eye(3), -np.eye(3), np.eye(3)])  # the last three repeat planes
+    o = np.array([2.0, 1.0, 1.0, 1.0, 1.0, 3.0, 2.0, 1.0, 1.0])
+    faces, normals = figures.polytope_faces(v, n, o)
+    assert len(faces) == 6 and all(len(f) == 4 for f in faces)
+    for f, m in zip(faces, normals, strict=True):
+        # Counter-clockwise seen from outside: the loop's area vector points along the normal.
+        area = sum(np.cross(f[i], f[(i + 1) % 4]) for i in range(4))
+        assert area @ m > 0
+
+
+@pytest.mark.slow  # the posture search compiles for the grid's batch: about a minute on 2 cores
+def test_spatial_step_writes_every_figure_and_the_heatmap_cells_hold_their_targets(tmp_path, panda, monkeypatch):
+    from jaxime.figures import _spatial_map
+
+    monkeypatch.setattr(_spatial_map, "QUICK", (2, 1, 2, 3))
+    out = _spatial_map.spatial_figures(str(tmp_path), quick=True)
+    names = {"spatial_panda_polytopes", "spatial_panda_heatmap", "spatial_panda_vs_pycapacity"}
+    assert {p.stem for p in tmp_path.glob("*.png")} == names and {p.stem for p in tmp_path.glob("*.json")} == names
+    assert set(out["captions"]) == {n + ".png" for n in names}
+    data = json.loads((tmp_path / "spatial_panda_heatmap.json").read_text())
+    assert data["reached_cells"] == len(data["cells"]) > 0
+    e = np.asarray(panda.effort)
+    for cell in data["cells"]:
+        target = np.array([cell["x_m"], data["y_m"], cell["z_m"]])
+        q = jnp.asarray([cell["q_rad"]])
+        assert np.linalg.norm(np.asarray(panda.point_position(q))[0] - target) <= 1e-6
+        dyn = panda.dynamics(q)
+        J, g = np.asarray(dyn.jacobian[0]), np.asarray(dyn.bias[0])
+        with np.errstate(divide="ignore"):
+            margins = np.minimum(e - g, e + g) / np.linalg.norm(J, axis=0)
+        assert cell["zero_margin_N"] == pytest.approx(margins.min(), rel=1e-10)
+        assert cell["limiting_joint"] == int(np.argmin(margins)) + 1
+    peer = json.loads((tmp_path / "spatial_panda_vs_pycapacity.json").read_text())
+    assert peer["vertices_ours"] == peer["vertices_pycapacity"] and peer["worst_vertex_difference_relative"] < 1e-8

@@ -395,12 +395,6 @@ def test_batch_shapes_are_the_posture_batch_broadcast_with_the_loads(rng):
     _check_batch(got, (3, 4), lambda idx: _want(ref.dynamics(rarm, q[idx[1]], qd[idx[1]]), a, lo, hi, loads[idx[0], 0]))
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="library bug: extended_ime raises 'Incompatible shapes for broadcasting' when inv_mass "
-    "has fewer axes than the posture batch but is not a scalar (q (3, 1, 2), inv_mass (4,)): the square "
-    "path's _pick reshapes the load's mask without broadcasting it to the batch",
-)
 def test_loads_broadcast_against_a_posture_batch_with_more_axes(rng):
     """Postures ``(3, 1, 2)`` against loads ``(4,)``: the batch ``(3, 4)``, as ``force_polytope`` gives."""
     _, arm, rarm = _arm(rng, 2)
@@ -501,12 +495,6 @@ def test_ellipse_support_is_the_center_plus_the_semi_axis_along_the_direction(rn
     assert empties > 0
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="library bug: ellipse_support across an unbounded ellipse's axis divides "
-    "d^T adj(matrix) d by det(matrix), both round-off (1e-17) instead of 0, and returns noise "
-    "(0.618 for 0.667 at q = (0.7, 0)) instead of the strip's half-width 1 / sqrt(d^T matrix d)",
-)
 def test_ellipse_support_of_an_unbounded_ellipse_is_infinite_except_across_it():
     """The held end point at a stretched arm: the ellipse is a strip along the arm, ``J E J^T``
     singular; across it (perpendicular to the last link) the support is the strip's half-width
@@ -573,25 +561,32 @@ def test_singular_posture_with_a_finite_load_gives_zero_indices(n):
         np.testing.assert_array_equal(np.asarray(res.sigma)[:, 0], np.inf)
 
 
-def test_singular_square_posture_of_the_mfe_gives_infinite_volume_and_a_finite_w_m():
-    """inv_mass = 0: w_v = inf, w_r = 0, sigma_m = 0, and w_m equals its limit from nearby postures."""
+def test_singular_square_posture_of_the_mfe_is_the_slice_by_the_torque_line():
+    """inv_mass = 0 at a stretched or folded 2-link arm: ``J^T`` has rank 1, the torques the arm can put
+    into the task form a line, and the ellipse is the exact slice of the torque ellipse by it
+    (``holding = r^2``), unbounded along the arm: ``w_v = inf``, ``w_r = 0``, ``sigma_m = 0`` and
+    ``w_m = sqrt(1 - r^2) / sigma_1`` with ``sigma_1`` that of ``c P J^T``; empty where ``r^2 >= 1``. (The
+    slice is exact at the posture; the index from nearby postures, whose widest part runs off to
+    infinity, is ``1 / sigma_1``.)"""
     params, arm, rarm, a, lo, hi, act = _singular_case(2)
     qs = SINGULAR[2]
-    qd = np.random.default_rng(6).normal(size=qs.shape)
+    qd = 0.1 * np.random.default_rng(6).normal(size=qs.shape)
     res = jaxime.extended_ime(arm, act, jnp.asarray(qs), jnp.asarray(qd), jnp.zeros(4))
     _no_nan(res)
-    np.testing.assert_array_equal(np.asarray(res.w_v), np.inf)
-    np.testing.assert_array_equal(np.asarray(res.w_r), 0.0)
-    np.testing.assert_array_equal(np.asarray(res.sigma)[:, -1], 0.0)
     for k, q in enumerate(qs):
-        near = []
-        for delta in (1e-7, -1e-7):
-            qn = q.copy()
-            qn[1] += delta
-            near.append(ref.ime(ref.dynamics(rarm, qn), a, lo, hi, 0.0).w_m)
-        np.testing.assert_allclose(float(res.w_m[k]), near, rtol=1e-6)
-        # sigma_1 is that of c P J^T at the singular posture itself
-        helpers.assert_close(res.sigma[k, 0], ref.ime(ref.dynamics(rarm, q), a, lo, hi, 0.0).sigma[0], 1e-9)
+        dyn = ref.dynamics(rarm, q, qd[k])
+        want = ref.slice_ellipse(dyn.J.T, ref.bias_torque(dyn, 0.0), a, lo, hi)
+        helpers.assert_close(res.holding[k], want.holding, 1e-9, atol=1e-12)
+        assert bool(res.empty[k]) == want.empty
+        if want.empty:
+            assert res.w_v[k] == res.w_m[k] == res.w_r[k] == 0.0
+            continue
+        assert res.w_v[k] == np.inf and res.w_r[k] == 0.0 and res.sigma[k, -1] == 0.0
+        sigma1 = ref.ime(ref.dynamics(rarm, q), a, lo, hi, 0.0).sigma[0]
+        helpers.assert_close(res.sigma[k, 0], sigma1 / np.sqrt(1 - want.holding), 1e-9)
+        helpers.assert_close(res.w_m[k], np.sqrt(1 - want.holding) / sigma1, 1e-9)
+        p = ref.perp(ref.e(q.sum()))
+        helpers.assert_close(p @ np.asarray(res.center[k]), p @ want.center, 1e-9, atol=1e-12)
 
 
 def test_singular_redundant_posture_of_the_mfe_is_the_slice_by_the_torque_line():
@@ -643,19 +638,12 @@ def _near(n, delta):
     return np.stack(qs)
 
 
-NEAR_SINGULAR_SLICE = (
-    "library bug: a redundant arm's min-norm slice near a singular posture: the weighted least squares on "
-    "span = Q J J^T (whose singular values are those of J cubed at the held end point) against a cut-off of "
-    "16 max(m, N) eps loses accuracy as delta shrinks (holding off by 3e-8 relative at delta = 1e-3, 3e-6 at "
-    "1e-4) and snaps to the singular posture's line slice for delta < ~2e-5: holding 0.353 for 0.260, w_m "
-    "-6.5%, w_v -12% (see the report)"
-)
 NEAR = [
     pytest.param(2, 1e-6, id="2link-1e-6"),
     pytest.param(2, 1e-3, id="2link-1e-3"),
     pytest.param(3, 1e-2, id="3link-1e-2"),
-    pytest.param(3, 1e-3, id="3link-1e-3", marks=pytest.mark.xfail(strict=True, reason=NEAR_SINGULAR_SLICE)),
-    pytest.param(3, 1e-6, id="3link-1e-6", marks=pytest.mark.xfail(strict=True, reason=NEAR_SINGULAR_SLICE)),
+    pytest.param(3, 1e-3, id="3link-1e-3"),
+    pytest.param(3, 1e-6, id="3link-1e-6"),
 ]
 
 
@@ -681,7 +669,6 @@ def test_near_singular_postures_match_the_reference(n, delta):
             )
 
 
-@pytest.mark.xfail(strict=True, reason=NEAR_SINGULAR_SLICE)
 def test_redundant_arm_is_not_declared_singular_1e7_rad_away():
     """3 links, 1e-7 rad from stretched or folded: J has full rank (sigma_min ~ 1e-7 |J|), so the
     indices are finite and nonzero, and they agree with the reference to its accuracy (SVD least
@@ -776,15 +763,26 @@ def test_gradients_are_finite_at_and_near_singular_postures(n):
                         for label, g in jac.items():
                             assert np.all(np.isfinite(g[k, i])), (name, label, q[k], inv_mass, g[k, i])
                         checked += 1
-    assert checked == 4 * 5 * 2 * 3 - 4  # all but w_v of the MFE at the four singular postures
+                    else:  # only w_v of the MFE at a singular posture is infinite
+                        assert name == "w_v" and inv_mass == 0.0 and delta == 0.0, (name, q[k], inv_mass)
+    assert checked >= 4 * 5 * 2 * 3 - 4
 
 
-def test_w_m_gradient_at_the_singular_square_mfe_matches_finite_differences():
+def test_w_m_gradient_at_the_singular_square_mfe_matches_finite_differences_along_the_slice():
+    """At a singular held posture the measure is the slice by the torque line, which moves with ``q1``
+    (the whole arm turning): its ``q1`` derivative matches central differences in ``q1`` alone, which stay
+    on the singular set."""
     params, arm, rarm, a, lo, hi, act = _singular_case(2)
     jq = _jacobian_at(2, params, a, lo, hi, SINGULAR[2], np.zeros(4))["q"]
     for k, q in enumerate(SINGULAR[2]):
-        fd = helpers.central_difference(lambda x: ref.ime(ref.dynamics(rarm, x), a, lo, hi, 0.0).w_m, q, 1e-6)
-        helpers.assert_close(jq[k, 1], fd, 1e-6, atol=1e-9)
+
+        def slice_w_m(x):
+            dyn = ref.dynamics(rarm, x)
+            return ref.slice_ellipse(dyn.J.T, ref.bias_torque(dyn, 0.0), a, lo, hi).w_m
+
+        fd = helpers.central_difference(slice_w_m, q, 1e-6)
+        helpers.assert_close(jq[k, 1][0], fd[0], 1e-6, atol=1e-9)
+        assert np.all(np.isfinite(jq[k, 1]))
 
 
 @pytest.mark.parametrize("n", [2, 3])

@@ -569,7 +569,6 @@ def test_chain_with_locked_panda_joints_matches_pinocchio_reduced_model(rng):
 # radii = 1 / sigma.
 
 PANDA_ARM = tuple(f"panda_joint{i}" for i in range(1, 8))
-POLYTOPE_3D = pytest.mark.xfail(strict=False, reason="3-D polytope not wired yet")
 
 
 @pytest.fixture(scope="module")
@@ -627,7 +626,6 @@ def _vertex_sets_agree(ours, theirs, tol):
     return dist.min(1).max() <= tol * scale and dist.min(0).max() <= tol * scale
 
 
-@POLYTOPE_3D
 def test_panda_force_polytope_matches_pycapacity(panda_side_by_side):
     capacity = pytest.importorskip("pycapacity.robot")
     hull = pytest.importorskip("scipy.spatial").ConvexHull
@@ -645,7 +643,6 @@ def test_panda_force_polytope_matches_pycapacity(panda_side_by_side):
         assert hull(ours).volume == pytest.approx(hull(theirs).volume, rel=1e-8)
 
 
-@POLYTOPE_3D
 def test_panda_acceleration_polytope_matches_pycapacity(panda_side_by_side):
     capacity = pytest.importorskip("pycapacity.robot")
     hull = pytest.importorskip("scipy.spatial").ConvexHull

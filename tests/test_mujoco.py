@@ -1,7 +1,5 @@
 """MuJoCo models through MJX: the adapter against the planar closed forms and MuJoCo's C engine."""
 
-import json
-
 import jax
 import jax.numpy as jnp
 import mujoco
@@ -376,73 +374,6 @@ def test_bad_axes_point_and_postures(tiny_model, tiny_arm):
         MujocoArm.from_mjcf("/nonexistent/arm.xml", site="hand")
 
 
-# ------------------------------------------------------------ command line
-
-
-def test_cli_eval_mjcf_json_matches_library(planar_case, capsys):
-    from jaxime.cli import main
-
-    path, arm, act, _ = planar_case
-    assert main(["eval", "--mjcf", path, "--site", "end", "--q", "0.4,1.1", "--inv-mass", "0.5", "--json"]) == 0
-    out = json.loads(capsys.readouterr().out)
-    ref = jaxime.extended_ime(arm, act, jnp.array([0.4, 1.1]), inv_mass=0.5)
-    assert out["joints"] == ["j0", "j1"]
-    for field in ("c_omp", "w_v", "w_m", "w_r", "sigma", "center", "matrix"):
-        assert_close(out[field], getattr(ref, field), rtol=1e-9, err_msg=field)
-    poly = jaxime.force_polytope(arm, act, jnp.array([0.4, 1.1]), inv_mass=0.5)
-    assert_close(out["polytope_vertices"], np.asarray(poly.vertices)[: int(poly.count)], rtol=1e-9)
-
-
-def test_cli_errors_are_one_line(planar_case, capsys):
-    from jaxime.cli import main
-
-    path = planar_case[0]
-    assert main(["eval", "--mjcf", path, "--site", "end", "--q", "0.4", "--json"]) == 2
-    err = capsys.readouterr().err.strip()
-    assert err == "jaxime eval: error: --q: expected 2 values, for the joints j0, j1 (in that order), got 1"
-    assert main(["eval", "--mjcf", path, "--site", "tip", "--q", "0.4,1"]) == 2
-    err = capsys.readouterr().err.strip()
-    assert err.startswith("jaxime eval: error: site 'tip' not found; the model's sites are: end") and "\n" not in err
-    assert main(["heatmap", "--mjcf", path, "--site", "end", "--joints", "j0,jx"]) == 2
-    assert "--joints: 'jx' is not one of the joints that move the point: j0, j1" in capsys.readouterr().err
-
-
-def test_cli_help_names_the_joint_order(capsys):
-    from jaxime.cli import main
-
-    with pytest.raises(SystemExit):
-        main(["eval", "--help"])
-    text = " ".join(capsys.readouterr().out.split())
-    assert "--mjcf PATH" in text and "in the order of the model's joints that move the point" in text
-
-
-def test_cli_heatmap_writes_an_image(planar_case, tmp_path, capsys):
-    from jaxime.cli import main
-
-    out = tmp_path / "map.png"
-    assert (
-        main(
-            [
-                "heatmap",
-                "--mjcf",
-                planar_case[0],
-                "--site",
-                "end",
-                "--joints",
-                "j0,j1",
-                "--grid",
-                "6",
-                "--index",
-                "w_r",
-                "--out",
-                str(out),
-            ]
-        )
-        == 0
-    )
-    assert out.stat().st_size > 1000 and "wrote" in capsys.readouterr().out
-
-
 def test_mujoco_ime_one_call(planar_case):
     path, arm, act, _ = planar_case
     ime = mujoco_ime(path, jnp.array([0.4, 1.1]), site="end")
@@ -476,7 +407,7 @@ def test_reacher_matches_c_engine_and_pycapacity():
     pycapacity = pytest.importorskip("pycapacity.robot")
     ime = jaxime.extended_ime_from_dynamics(dyn, act)
     poly = jaxime.force_polytope_from_dynamics(dyn, act)
-    from jaxime.figures._models import polygon_deviation
+    from jaxime.figures import polygon_deviation
 
     for k in range(3):
         J = np.asarray(dyn.jacobian[k])
@@ -514,7 +445,7 @@ def test_myoelbow_matches_c_engine_and_pycapacity():
     # TRIlong, BIClong, BICshort span both joints; TRIlat, TRImed, BRA only the elbow.
     assert np.all(np.abs(a[:, 0, [0, 3, 4]]) > 1e-3) and np.all(np.abs(a[:, 0, [1, 2, 5]]) < 1e-12)
     human = pytest.importorskip("pycapacity.human")
-    from jaxime.figures._models import polygon_deviation
+    from jaxime.figures import polygon_deviation
 
     # A handle fixed at the wrist, at rest, in the arm's plane (world y and z; its normal is near world x).
     static, act0 = arm.evaluate(q)

@@ -122,7 +122,12 @@ def test_joint_limits_hold_and_a_maximum_on_a_limit_is_reached_exactly():
 
 
 @pytest.mark.parametrize(
-    "objective,direction", [("w_m", None), pytest.param("inradius", None, marks=pytest.mark.slow), pytest.param("force", (0.0, 1.0), marks=pytest.mark.slow)]
+    "objective,direction",
+    [
+        ("w_m", None),
+        pytest.param("inradius", None, marks=pytest.mark.slow),
+        pytest.param("force", (0.0, 1.0), marks=pytest.mark.slow),
+    ],
 )
 def test_three_link_search_at_targets_is_at_least_the_self_motion_sweep(objective, direction):
     arm, act = three_link()
@@ -197,7 +202,9 @@ def test_self_motion_posture_is_exact_and_continuous_through_the_elbow_flip():
 
 def test_posture_at_target_meets_reachable_targets_and_reports_the_gap():
     arm, _ = paper_arm()
-    q, gap = jaxime.planar.posture_at_target(arm, jnp.zeros((3, 0)), jnp.array([[1.2, 0.5], [0.0, 0.3], [2.5, 0.0]]), jnp.array([1.0, -1.0, 1.0]))
+    q, gap = jaxime.planar.posture_at_target(
+        arm, jnp.zeros((3, 0)), jnp.array([[1.2, 0.5], [0.0, 0.3], [2.5, 0.0]]), jnp.array([1.0, -1.0, 1.0])
+    )
     end = np.asarray(jaxime.planar.forward_kinematics(arm, q))
     np.testing.assert_allclose(end[:2], [[1.2, 0.5], [0.0, 0.3]], atol=1e-12)
     np.testing.assert_allclose(np.asarray(gap), [0.0, 0.0, 0.5], atol=1e-12)

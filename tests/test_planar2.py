@@ -122,11 +122,6 @@ def test_singular_postures_give_exact_limits_and_finite_gradients():
         assert np.all(np.isfinite(gq[:, i][fin])), f
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="library bug: planar2_indices' d/dinv_mass of w_m and w_r at a singular held posture is NaN "
-    "(with_load_derivative's inactive branch evaluates 0/0; the generic path gives 0)",
-)
 def test_load_gradient_at_a_singular_held_posture_is_finite():
     """Reverse mode (``jax.grad``) in ``inv_mass`` at ``inv_mass = 0`` and ``q2 = 0`` or ``pi``: finite,
     as the generic path's (0) and forward mode's are."""
@@ -137,11 +132,6 @@ def test_load_gradient_at_a_singular_held_posture_is_finite():
         assert np.all(np.isfinite(np.asarray(g))), (f, g)
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="library bug: in float32, planar2_indices' w_r = p s / zmax^2 is 0/0 = NaN at a singular "
-    "posture when zmax^2 underflows (inv_mass below about 1e-19)",
-)
 def test_tiny_loads_at_singular_postures_give_the_exact_limits_in_float32():
     arm = jaxime.PlanarArm.paper_simulation(dtype=jnp.float32)
     act = jaxime.Actuation.create(*PAPER_ACT, dtype=jnp.float32)
@@ -359,14 +349,7 @@ VALUE_XFAILS = {
     ("extended_ime", "close"): GENERIC_PATH_REGRESSION,
     ("force_polytope", "close"): GENERIC_PATH_REGRESSION,
 }
-GRADIENT_XFAILS = {
-    (
-        "planar2_indices",
-        "inside",
-    ): "library bug: inside the cut-off planar2_indices' float32 gradients of w_r (d/dq2 and d/dinv_mass) are NaN "
-    "with loads from 1e-12 to 1e-9 (the derivative of p s / zmax^2 divides by zmax^4, which underflows), "
-    "though w_r = 0 there",
-}
+GRADIENT_XFAILS = {}
 
 
 @pytest.mark.parametrize("path,regime", _f32_params(VALUE_XFAILS))

@@ -387,36 +387,48 @@ def _singular(gravity):
     )
 
 
-def _strip_limit(params, a, lo, hi, q, inv_mass):
-    """The polygons at ``q2 +- 1e-7``: their inradius, centre and zero margin along the strip's
-    normal ``p`` (perpendicular to the last link), which converge."""
-    arm, out = ref.Arm(**params), []
-    for delta in (1e-7, -1e-7):
-        qn = q + np.array([0.0, delta])
-        dyn = ref.dynamics(arm, qn)
-        *_, inradius = ref.force_polytope(dyn, a, lo, hi, inv_mass)
-        p = ref.perp(ref.e(qn.sum()))
-        out.append((inradius, p @ ref.square_center(dyn, a, lo, hi, inv_mass)))
-    return np.array(out)
-
-
-def test_singular_held_posture_is_an_unbounded_strip_as_wide_as_its_limit():
-    """The held end point at a stretched or folded arm: ``J^T`` has rank 1, so the polygon is a strip
-    along the arm; its inradius is the limit from nearby postures, and finite; no NaN anywhere."""
-    params, a, lo, hi = _singular_case(False)
-    poly = _singular(False)
+def _check_exact_strip(gravity):
+    """At a singular held posture the set is exactly ``{F : J^T F + b in Z}``, a strip along the arm:
+    its offsets along the strip's normal against linear programming, its zero margin the distance from
+    zero force, its inradius measured from the ellipse's centre (the slice of the torque ellipse by the
+    torque line ``J^T F + b``), which the IME reports too; no NaN anywhere."""
+    params, a, lo, hi = _singular_case(gravity)
+    poly = _singular(gravity)
     for f in ("vertices", "normals", "offsets", "center", "bias", "inradius", "zero_margin"):
         assert not np.any(np.isnan(getattr(poly, f))), f
     np.testing.assert_array_equal(poly.unbounded, SINGULAR_INV == 0)
-    assert not np.any(poly.empty)
+    arm, rarm = jaxime.PlanarArm.create(**params), ref.Arm(**params)
+    act = jaxime.Actuation.create(a, lower=lo, upper=hi)
+    ime = _numpy(jaxime.extended_ime(arm, act, jnp.asarray(SINGULAR_Q[:4]), jnp.zeros((4, 2)), 0.0))
     for k in range(4):
-        near = _strip_limit(params, a, lo, hi, SINGULAR_Q[k], 0.0)
-        np.testing.assert_allclose(poly.inradius[k], near[:, 0], rtol=1e-6)
+        dyn = ref.dynamics(rarm, SINGULAR_Q[k])
+        b = ref.bias_torque(dyn, 0.0)
         along = ref.e(SINGULAR_Q[k].sum())  # the unbounded direction
-        support = np.asarray(
-            jaxime.polytope_support(jax.tree_util.tree_map(jnp.asarray, _at(poly, k)), jnp.asarray(along))
-        )
-        assert support == np.inf
+        p = ref.perp(along)
+        h, _ = ref.lp_support(dyn.J.T, b, a, lo, hi, np.array([p, -p]))
+        assert poly.empty[k] == (not np.all(np.isfinite(h)))
+        # The strip's two offsets along +-p, and the support along the arm: infinite.
+        rows = np.abs(poly.normals[k] @ p) > 1 - 1e-9
+        sign = np.sign(poly.normals[k][rows] @ p)
+        helpers.assert_close(np.min(poly.offsets[k][rows][sign > 0]), h[0], 1e-9, atol=1e-12)
+        helpers.assert_close(np.min(poly.offsets[k][rows][sign < 0]), h[1], 1e-9, atol=1e-12)
+        assert jaxime.polytope_support(jax.tree_util.tree_map(jnp.asarray, _at(poly, k)), jnp.asarray(along)) == np.inf
+        helpers.assert_close(poly.zero_margin[k], max(0.0, min(h[0], h[1])), 1e-9, atol=1e-12)
+        want = ref.slice_ellipse(dyn.J.T, b, a, lo, hi)
+        helpers.assert_close(p @ poly.center[k], p @ want.center, 1e-9, atol=1e-12)
+        helpers.assert_close(p @ ime.center[k], p @ want.center, 1e-9, atol=1e-12)
+        helpers.assert_close(ime.holding[k], want.holding, 1e-9, atol=1e-12)
+        assert ime.empty[k] == want.empty and ime.w_v[k] == (0.0 if want.empty else np.inf)
+        c = p @ want.center
+        helpers.assert_close(poly.inradius[k], max(0.0, min(h[0] - c, h[1] + c)), 1e-9, atol=1e-12)
+
+
+def test_singular_held_posture_is_the_exact_strip():
+    _check_exact_strip(False)
+
+
+def test_singular_held_strip_is_exact_under_gravity_and_asymmetric_bounds():
+    _check_exact_strip(True)
 
 
 def test_singular_posture_with_a_finite_load_is_flat():
@@ -427,26 +439,6 @@ def test_singular_posture_with_a_finite_load_is_flat():
         assert np.all(np.isfinite(poly.vertices[k])) and not bool(poly.unbounded[k])
         assert poly.inradius[k] == 0.0 and poly.zero_margin[k] == 0.0
         assert abs(helpers.signed_area(poly.vertices[k])) <= 1e-12 * np.max(np.abs(poly.vertices[k])) ** 2
-
-
-@pytest.mark.xfail(
-    strict=True,
-    reason="library bug: at a singular held posture (square arm) the strip ignores the bias torque and the "
-    "zonotope's centre: center = bias = 0 and the offsets are those of b = 0, so zero_margin is wrong under "
-    "gravity, with motion or with asymmetric bounds (see the report)",
-)
-def test_singular_held_strip_is_where_its_limit_is_under_gravity():
-    """Under gravity and asymmetric bounds the strip's midline ``p . center`` and the zero margin are
-    the limits from nearby postures."""
-    params, a, lo, hi = _singular_case(True)
-    poly = _singular(True)
-    for k in range(4):
-        near = _strip_limit(params, a, lo, hi, SINGULAR_Q[k], 0.0)
-        p = ref.perp(ref.e(SINGULAR_Q[k].sum()))
-        np.testing.assert_allclose(poly.inradius[k], near[:, 0], rtol=1e-6)
-        np.testing.assert_allclose(p @ poly.center[k], near[:, 1], rtol=1e-6)
-        zero = max(0.0, float(np.mean(near[:, 0])) - abs(float(np.mean(near[:, 1]))))
-        np.testing.assert_allclose(poly.zero_margin[k], zero, rtol=1e-6, atol=1e-9)
 
 
 # ------------------------------------------------------------------ batching

@@ -24,7 +24,9 @@ def _arms(dtype, k, t):
     bi = jaxime.Actuation.biarticular(np.array([0.6, 0.5, 0.4]) * t, dtype=dtype)
     three = jaxime.PlanarArm.create(np.array([0.5, 0.4, 0.3]) * k, dtype=dtype)
     six = jaxime.planar.animal_actuation(0.5 * t)
-    six = jaxime.Actuation.create(np.asarray(six.alignment), lower=np.asarray(six.lower), upper=np.asarray(six.upper), dtype=dtype)
+    six = jaxime.Actuation.create(
+        np.asarray(six.alignment), lower=np.asarray(six.lower), upper=np.asarray(six.upper), dtype=dtype
+    )
     return two, bi, three, six
 
 
@@ -38,7 +40,13 @@ def _measures(dtype, k, t):
         for red in ("min-norm", "dynamic"):
             ime = jaxime.extended_ime(arm, act, q, inv_mass=2.0, redundancy=red)
             poly = jaxime.force_polytope(arm, act, q, inv_mass=2.0, redundancy=red)
-            out[name, red] = {"w_m": ime.w_m, "w_v": ime.w_v, "w_r": ime.w_r, "c_omp": ime.c_omp, "inradius": poly.inradius}
+            out[name, red] = {
+                "w_m": ime.w_m,
+                "w_v": ime.w_v,
+                "w_r": ime.w_r,
+                "c_omp": ime.c_omp,
+                "inradius": poly.inradius,
+            }
     c = jaxime.planar2_indices(two, bi, q2, inv_mass=2.0)
     out["closed form", "-"] = {"w_m": c.w_m, "w_v": c.w_v, "w_r": c.w_r, "c_omp": c.c_omp, "inradius": c.inradius}
     return out
@@ -54,7 +62,9 @@ def test_results_follow_the_units_of_lengths_and_limits_in_float32(k, t):
         for name, v in values.items():
             assert v.dtype == jnp.float32, (case, name)
             want = float(base[case][name]) * f ** power[name]
-            np.testing.assert_allclose(float(v), want, rtol=1e-3, err_msg=f"{case} {name} at lengths x{k:g}, limits x{t:g}")
+            np.testing.assert_allclose(
+                float(v), want, rtol=1e-3, err_msg=f"{case} {name} at lengths x{k:g}, limits x{t:g}"
+            )
 
 
 def _nan_free_and_nan(result, bad_row):
@@ -119,7 +129,12 @@ def test_a_nan_load_or_bound_gives_nan_under_jit():
         (lambda: jaxime.PlanarArm.create([1.0, 1.0], dtype=jnp.float16), "dtype: float16 is too coarse"),
         (lambda: jaxime.Actuation.conventional((1.0, 1.0), dtype=jnp.bfloat16), "dtype: bfloat16 is too coarse"),
         (lambda: jaxime.PlanarArm.create(np.array([1.0, 1.0], np.float16)), "lengths: float16 is too coarse"),
-        (lambda: jaxime.extended_ime(jaxime.PlanarArm.paper_simulation(), jaxime.Actuation.biarticular(), [0.3 + 1j, 1.0]), "q: expected real numbers"),
+        (
+            lambda: jaxime.extended_ime(
+                jaxime.PlanarArm.paper_simulation(), jaxime.Actuation.biarticular(), [0.3 + 1j, 1.0]
+            ),
+            "q: expected real numbers",
+        ),
         (lambda: jaxime.Actuation.create(np.eye(2) + 0j, 1.0), "alignment: expected real numbers"),
     ],
 )

@@ -105,12 +105,17 @@ def test_bad_arguments_raise_with_the_argument_named():
         jaxime.sweep(lambda q: q[:, 0], (ax,), chunk=0)
     with pytest.raises(ValueError, match="fn: expected each value to have shape"):
         jaxime.sweep(lambda q: {"bad": q}, (ax, ax), chunk=4)
+    with pytest.raises(ValueError, match="devices: expected a non-empty list of distinct devices"):
+        jaxime.sweep(lambda q: q[:, 0], (ax,), devices=jax.devices()[:1] * 2)
+    with pytest.raises(ValueError, match="devices: expected a non-empty list"):
+        jaxime.sweep(lambda q: q[:, 0], (ax,), devices=[])
 
 
 _SHARDED = textwrap.dedent(
     """
     import os
     os.environ["XLA_FLAGS"] = "--xla_force_host_platform_device_count=4"
+    import re
     import jax
     jax.config.update("jax_enable_x64", True)
     import jax.numpy as jnp
@@ -124,24 +129,27 @@ _SHARDED = textwrap.dedent(
 
     def fn(q):
         r = jaxime.planar2_indices(arm, act, q[:, :2], q[:, 2])
-        return {"w_m": r.w_m, "w_r": r.w_r, "neg": -r.inradius}
+        return {"w_m": r.w_m, "w_r": r.w_r, "neg": -r.inradius, "ties": jnp.round(4 * jnp.sin(q[:, 0]) * jnp.sin(q[:, 1]))}
 
     red = ("min", "max", "mean", "argmin", "argmax")
-    one = jaxime.sweep(fn, axes, chunk=700, reductions=red, devices=jax.devices()[:1])
-    four = jaxime.sweep(fn, axes, chunk=175, reductions=red)  # 4 x 175 points a step: the last step is partial
-    for name in one:
-        for key in red + ("argmin_point", "argmax_point"):
-            a = np.asarray(getattr(one[name], key))
-            np.testing.assert_allclose(np.asarray(getattr(four[name], key)), a, rtol=1e-13, atol=0, err_msg=name + " " + key)
+    one = jaxime.sweep(fn, axes, chunk=175, reductions=red, devices=jax.devices()[:1])
+    for n in (2, 3, 4):  # 175 n points a step: the last step is partial, with empty tiles
+        many = jaxime.sweep(fn, axes, chunk=175, reductions=red, devices=jax.devices()[:n])
+        for name in one:
+            for key in red + ("argmin_point", "argmax_point"):
+                a = np.asarray(getattr(one[name], key))
+                np.testing.assert_array_equal(np.asarray(getattr(many[name], key)), a, err_msg=f"{n} {name} {key}")
     mesh = jax.sharding.Mesh(np.array(jax.devices()), ("points",))
     txt = _sweep._sweep_jit.lower(axes, fn=fn, shape=(37, 53, 3), chunk=175, steps=9, reductions=tuple(sorted(red)), mesh=mesh).compile().as_text()
-    assert "all-reduce" in txt, "the block was not split over the devices"
+    collectives = set(re.findall(r"= (\\S+) (all-\\w+|collective-\\w+|reduce-scatter)\\(", txt))
+    # the tiles are spread over the devices, and only one scalar per tile and reduction crosses between them
+    assert collectives and all(op == "all-gather" and shape.split("{")[0] in ("f64[4]", "s32[4]") for shape, op in collectives), collectives
     print("OK")
     """
 )
 
 
-def test_sharded_over_four_devices_equals_one_device():
+def test_sharded_over_two_to_four_devices_equals_one_device_bit_for_bit():
     env = dict(os.environ)
     env.pop("XLA_FLAGS", None)
     env["JAX_PLATFORMS"] = "cpu"

@@ -227,14 +227,14 @@ def test_unknown_redundancy_raises_naming_the_argument(arm_act, fn):
     _raises(ValueError, "redundancy", getattr(jaxime, fn), arm, act, [0.1, 0.2], redundancy="pseudo-inverse")
 
 
-def test_force_polytope_of_a_spatial_task_raises_naming_the_jacobian():
-    """The exact polytope here is planar (m = 2); a 3-D task space is refused before any work."""
-    dyn = jaxime.Dynamics(jnp.ones((3, 3)) + jnp.eye(3), jnp.zeros(3), jnp.eye(3), jnp.zeros(3), jnp.zeros(3))
-    act = jaxime.Actuation.conventional((1.0, 1.0, 1.0))
+def test_force_polytope_of_a_six_axis_task_raises_naming_the_jacobian():
+    """The exact polytope is planar (m = 2) or spatial (m = 3); force and moment (m = 6) are refused before any work."""
+    dyn = jaxime.Dynamics(jnp.ones((6, 6)) + jnp.eye(6), jnp.zeros(6), jnp.eye(6), jnp.zeros(6), jnp.zeros(6))
+    act = jaxime.Actuation.conventional(np.ones(6))
     for fn in (jaxime.force_polytope_from_dynamics, jaxime.acceleration_polytope_from_dynamics):
         with pytest.raises(ValueError) as info:
             fn(dyn, act)
-        assert "jacobian" in str(info.value) or "m = 3" in str(info.value), str(info.value)
+        assert "dynamics.jacobian" in str(info.value) and "m = 6" in str(info.value), str(info.value)
 
 
 # ------------------------------------------------------------------ the front door

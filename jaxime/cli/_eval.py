@@ -2,7 +2,7 @@
 
 import functools
 
-from ._args import CommandError, dumps, parse_floats, reject, reject_empty
+from ._args import CommandError, cli_words, dumps, parse_floats, reject, reject_empty
 from ._arm import (
     ANGLE_MAX,
     PLANAR_OPTIONS,
@@ -25,8 +25,9 @@ The extended IME (ellipse), its indices and the exact polytope at one posture, o
 and bounds), q, qd, load, space, weighting, redundancy. Its results carry the Python field names:
 the ExtendedIME's (matrix, shape_matrix, center, bias, c_omp, sigma, w_v, w_m, w_r, holding, empty)
 and the Polytope's (inradius, zero_margin, and polytope_vertices, polytope_normals, polytope_offsets,
-polytope_empty, polytope_unbounded; only the facets and vertices that exist). Numbers are float64;
-infinities and NaN are written as Python's json writes them: Infinity, -Infinity, NaN.
+polytope_empty, polytope_unbounded; only the facets and vertices that exist). The polytope is given for
+two or three position axes (--axes xy, xyz): in 3-D its vertices are a list of [x, y, z], unordered.
+Numbers are float64; infinities and NaN are written as Python's json writes them: Infinity, -Infinity, NaN.
 """
 
 EXAMPLE = "example: jaxime eval --arm paper-exp --actuation biarticular --limits 0.2,0.2,0.2 --q 0.765,1.567 --json"
@@ -167,23 +168,28 @@ def _evaluate_model(args):
         f"axes {''.join(arm.axes)}, {len(arm.actuators)} actuators"
     )
     kw = {"redundancy": args.redundancy}
-    poly = None
+    poly, note = None, None
     if args.space == "force":
         ime = extended_ime_from_dynamics(dyn, act, args.load.inv_mass, weighting=args.weighting, **kw)
-        if len(arm.axes) == 2:
-            poly = force_polytope_from_dynamics(dyn, act, args.load.inv_mass, **kw)
+        polytope, load = force_polytope_from_dynamics, args.load.inv_mass
     else:
         ime = extended_ime_acceleration_from_dynamics(dyn, act, args.load.mass, weighting=args.weighting, **kw)
-        if len(arm.axes) == 2:
-            poly = acceleration_polytope_from_dynamics(dyn, act, args.load.mass, **kw)
+        polytope, load = acceleration_polytope_from_dynamics, args.load.mass
+    if len(arm.axes) in (2, 3) and not any(a.startswith("r") for a in arm.axes):
+        try:
+            poly = polytope(dyn, act, load, **kw)
+        except ValueError as e:  # past the 3-D kernels' limits (many actuators): the ellipse still holds
+            note = f"no exact polytope: {cli_words(e)}"
+    else:
+        note = (
+            "the exact polytope is computed for two or three position axes (e.g. --axes xy or xyz); "
+            f"not for {''.join(arm.axes)}"
+        )
+    if poly is not None and len(arm.axes) == 3 and int(poly.count) == 0 and not bool(poly.empty):
+        note = "the exact polytope's vertices are not enumerated inside jit for this alignment; its facets are exact"
     out = _results(out, args, q, qd, ime, poly, arm.axes)
-    if poly is None:
-        out["notes"] = [
-            (
-                "the exact polytope is computed for two task axes (e.g. --axes xy); "
-                f"this version does not give it for {len(arm.axes)}"
-            )
-        ]
+    if note is not None:
+        out["notes"] = [note]
     return out
 
 
@@ -270,7 +276,8 @@ def print_table(out, header, load):
     rows = _rows(out)
     if "polytope_vertices" in out:
         verts = "  ".join(_fmt(v) for v in np.asarray(out["polytope_vertices"]))
-        rows.append(("polytope_vertices", "counter-clockwise", verts, out["units"]))
+        order = "counter-clockwise" if len(out["center"]) == 2 else "unordered"
+        rows.append(("polytope_vertices", order, verts, out["units"]))
     keys, width = max(len(r[0]) for r in rows), max(len(r[1]) for r in rows)
     for key, label, value, unit in rows:
         text = value if isinstance(value, str) else _fmt(value)

@@ -2,9 +2,9 @@
 
 import itertools
 
-import numpy as np
-
+import jax
 import jax.numpy as jnp
+import numpy as np
 
 from . import _linalg as la
 from ._pytree import pytree_dataclass, static_field
@@ -62,6 +62,14 @@ class Actuation:
           ValueError: shapes that don't fit, non-finite values, ``lower > upper``,
             or an alignment whose rank is below the number of joints (its torque
             set is flat, so no force ellipse exists).
+
+        Example:
+          >>> # Two motors and a bi-articular muscle that only pulls (its lower bound 0).
+          >>> act = jaxime.Actuation.create([[1, 0, 1], [0, 1, 1]], lower=[-1.0, -1.0, 0.0], upper=1.0)
+          >>> act.n_joints, act.n_actuators
+          (2, 3)
+          >>> [float(x) for x in act.lower], [float(x) for x in act.upper]
+          ([-1.0, -1.0, 0.0], [1.0, 1.0, 1.0])
         """
         a = as_float_array("alignment", alignment, dtype)
         dtype = a.dtype
@@ -96,7 +104,10 @@ class Actuation:
             bad = np.nonzero(lo > hi)[0]
             if bad.size:
                 i = int(bad[0])
-                raise ValueError(f"lower, upper: expected lower <= upper for every actuator, got lower[{i}] = {lo[i]} > upper[{i}] = {hi[i]}")
+                raise ValueError(
+                    "lower, upper: expected lower <= upper for every actuator, "
+                    f"got lower[{i}] = {lo[i]} > upper[{i}] = {hi[i]}"
+                )
         if names is not None:
             names = tuple(str(s) for s in names)
             if len(names) != m:
@@ -147,8 +158,15 @@ def generators(act):
 
 
 def generator_scale(act):
-    """``(...)``: the generators' largest entry (1 where all vanish): the unit of the torque set."""
-    s = jnp.max(jnp.abs(generators(act)), (-1, -2))
+    """``(...)``: the generators' largest entry (1 where all vanish): the unit of the torque set.
+
+    A unit, not a quantity: every use computes in it and multiplies back, a result the same for
+    any constant unit, so its gradient is stopped and the derivative stays exact. Through the max
+    it would be ``sum(indicator * t) / count(entries equal to the max)``, and the entries of an
+    already normalised set (``in_units_of_generators`` twice) that ``jit`` rounds apart from the
+    max gave ``0 / 0``: NaN in ``jit(grad)`` of a box's limits.
+    """
+    s = jax.lax.stop_gradient(jnp.max(jnp.abs(generators(act)), (-1, -2)))
     return jnp.where(s > 0, s, 1)
 
 
@@ -197,6 +215,8 @@ def facet_normals(act):
         return jnp.stack([-v[..., 1], v[..., 0]], -1)
     if n == 3:
         return jnp.cross(sub[..., 0], sub[..., 1])
+    if n <= 9:  # a polynomial with exact gradients at singular minors (a box's generators)
+        return la.maximal_minors(sub)
     cof = []
     for i in range(n):
         rows = [r for r in range(n) if r != i]
@@ -297,7 +317,9 @@ def zonotope_vertex_signs(act):
     See :func:`zonogon_vertex_signs` for the order.
     """
     if act.n_joints != 2:
-        raise ValueError(f"alignment: ordered zonotope vertices need N = 2 joints, got N = {act.n_joints}; use zonotope_corners")
+        raise ValueError(
+            f"alignment: ordered zonotope vertices need N = 2 joints, got N = {act.n_joints}; use zonotope_corners"
+        )
     return zonogon_vertex_signs(generators(act))
 
 

@@ -42,7 +42,8 @@ class Dynamics:
         The force set of an arm whose end point is held (``inv_mass = 0``) in the
         min-norm reading needs only ``J`` and the bias torque: this is
         pycapacity's ``force_polytope(J, t_max, t_min, t_bias)``, as
-        ``force_polytope_from_dynamics(Dynamics.create(J, bias=t_bias), Actuation.create(np.eye(N), lower=t_min, upper=t_max))``.
+        ``force_polytope_from_dynamics(Dynamics.create(J, bias=t_bias),
+        Actuation.create(np.eye(N), lower=t_min, upper=t_max))``.
         Vertices come as ``(K, m)`` rows here, where pycapacity returns ``(m, K)`` columns.
 
         Args:
@@ -80,7 +81,10 @@ class Dynamics:
         for name, (x, tail, default) in fields.items():
             x = default() if x is None else as_float_array(name, x, dtype)
             if x.ndim < len(tail) or tuple(x.shape[x.ndim - len(tail) :]) != tail:
-                raise ValueError(f"{name}: expected shape (..., {', '.join(map(str, tail))}) for J of shape (..., {m}, {n}), got {tuple(x.shape)}")
+                raise ValueError(
+                    f"{name}: expected shape (..., {', '.join(map(str, tail))}) for J of shape (..., {m}, {n}), "
+                    f"got {tuple(x.shape)}"
+                )
             arrays[name] = x
         try:
             batch = jnp.broadcast_shapes(batch, *(x.shape[: x.ndim - len(fields[k][1])] for k, x in arrays.items()))
@@ -111,12 +115,22 @@ def check_dynamics(dyn, actuation):
             f"dynamics.jacobian: {n} joints cannot move {m} task axes independently (shape (..., {m}, {n})); "
             "keep at most as many task axes as joints"
         )
-    checks = (("mass_matrix", dyn.mass_matrix, (n, n)), ("jdot_qd", dyn.jdot_qd, (m,)), ("bias", dyn.bias, (n,)), ("gravity", dyn.gravity, (m,)))
+    checks = (
+        ("mass_matrix", dyn.mass_matrix, (n, n)),
+        ("jdot_qd", dyn.jdot_qd, (m,)),
+        ("bias", dyn.bias, (n,)),
+        ("gravity", dyn.gravity, (m,)),
+    )
     for name, x, tail in checks:
         if tuple(x.shape[-len(tail) :]) != tail:
-            raise ValueError(f"dynamics.{name}: expected shape (..., {', '.join(map(str, tail))}), got {tuple(x.shape)}")
+            raise ValueError(
+                f"dynamics.{name}: expected shape (..., {', '.join(map(str, tail))}), got {tuple(x.shape)}"
+            )
     if actuation.n_joints != n:
-        raise ValueError(f"actuation: drives {actuation.n_joints} joints, the arm has {n} (alignment shape {tuple(actuation.alignment.shape)})")
+        raise ValueError(
+            f"actuation: drives {actuation.n_joints} joints, the arm has {n} "
+            f"(alignment shape {tuple(actuation.alignment.shape)})"
+        )
 
 
 def check_reading(redundancy):
@@ -130,6 +144,31 @@ def load_parameter(name, x, dtype, check=False):
     check_nonnegative(name, x, check)
     check_finite(name, x, check)
     return x
+
+
+def batch_shape(dyn, actuation, load):
+    """The broadcast batch shape of a measure's inputs (posture, actuation and load axes)."""
+    shapes = (
+        dyn.jacobian.shape[:-2],
+        dyn.jdot_qd.shape[:-1],
+        dyn.mass_matrix.shape[:-2],
+        dyn.bias.shape[:-1],
+        dyn.gravity.shape[:-1],
+    )
+    shapes += (actuation.alignment.shape[:-2], actuation.lower.shape[:-1], actuation.upper.shape[:-1], jnp.shape(load))
+    try:
+        return jnp.broadcast_shapes(*shapes)
+    except ValueError:
+        raise ValueError(
+            f"batch shapes do not broadcast: posture {dyn.jacobian.shape[:-2]}, "
+            f"actuation {actuation.alignment.shape[:-2]}, load {jnp.shape(load)}"
+        ) from None
+
+
+def reading_for(dyn, redundancy):
+    """``redundancy``, or ``"min-norm"`` for a square arm (the readings coincide): one compiled program for both."""
+    m, n = dyn.jacobian.shape[-2:]
+    return "min-norm" if n == m else redundancy
 
 
 def held_end_point(dyn, inv_mass):

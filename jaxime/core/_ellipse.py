@@ -42,8 +42,8 @@ def torque_ellipse(actuation, weighting="min-norm"):
 
     Example:
       >>> ell = jaxime.torque_ellipse(jaxime.Actuation.biarticular())
-      >>> float(ell.c_omp)   # 1/sqrt(2) for equal limits
-      0.7071...
+      >>> round(float(ell.c_omp), 4)   # 1/sqrt(2) for equal limits
+      0.7071
     """
     act_lib.check_weighting(weighting)
     # In units of the generators, then back: no determinant of N torques over- or underflows.

@@ -28,9 +28,10 @@ import jax.numpy as jnp
 
 from . import _actuation as act_lib
 from . import _linalg as la
-from ._dynamics import check_dynamics, check_reading, held_end_point, load_parameter
+from ._dynamics import batch_shape, check_dynamics, check_reading, held_end_point, load_parameter, reading_for
 from ._ellipse import TorqueEllipse, torque_ellipse
 from ._maps import dynamic_map, min_norm_map, square_map, with_load_derivative
+from ._polygon import strip_point
 from ._pytree import pytree_dataclass
 
 
@@ -99,7 +100,9 @@ def _indices_from_matrix(g, det_g):
 
 
 def _pick(cond, a, b):
-    return jax.tree_util.tree_map(lambda x, y: jnp.where(cond.reshape(cond.shape + (1,) * (x.ndim - cond.ndim)), x, y), a, b)
+    return jax.tree_util.tree_map(
+        lambda x, y: jnp.where(cond.reshape(cond.shape + (1,) * (x.ndim - cond.ndim)), x, y), a, b
+    )
 
 
 def _result(matrix, shape, center, bias, ell, indices, holding=None, empty=None):
@@ -119,17 +122,32 @@ def _square_finite(sm, ell):
     return _result(matrix, sig, sm.finite_center, sm.finite_bias, ell, _indices_from_shape(sig, det_sig))
 
 
-def _square(dyn, ell, alpha, beta, gamma):
+def _square(dyn, ell, alpha, beta, gamma, scale):
     J = dyn.jacobian
-    sm = square_map(dyn, ell.center, alpha, beta, gamma)
+    sm = square_map(dyn, ell.center, alpha, beta, gamma, ell.weight)
     held, det_j = sm.held, sm.det_j
     loads = _square_finite(sm, ell)
-    # Held end point: J E J^T, finite at every posture.
+    # Held end point: J E J^T, finite at every posture. At a singular one the torques the arm
+    # can use form a line, and the ellipse is the exact slice by it (shrunk by 1 - r^2).
     a2 = alpha[..., None, None]
     g0 = a2 * a2 * la.quad(J, ell.weight)
     det_g0 = alpha**4 * det_j**2 * la.det(ell.weight)
     shape = la.safe_div(la.adj(g0), det_g0[..., None, None])
-    sensor = _result(g0, shape, sm.center, sm.bias, ell, _indices_from_matrix(g0, det_g0))
+    sigma, w_v, w_m, w_r = _indices_from_matrix(g0, det_g0)
+    r2 = sm.strip_r2 / scale**2  # ell is in units of the generators
+    empty = r2 >= 1
+    level = jnp.maximum(1 - r2, 0)
+    root = la.safe_sqrt(level)
+    zero = jnp.zeros_like(w_m)
+    indices = (
+        jnp.where(empty[..., None], jnp.inf, sigma / jnp.where(empty, 1, root)[..., None]),
+        jnp.where(empty, zero, w_v),
+        jnp.where(empty, zero, w_m * root),
+        jnp.where(empty, zero, w_r),
+    )
+    matrix = jnp.where(empty[..., None, None], jnp.inf, g0 / jnp.where(empty, 1, level)[..., None, None])
+    shape = jnp.where(empty[..., None, None], 0, shape * level[..., None, None])
+    sensor = _result(matrix, shape, sm.center, sm.bias, ell, indices, r2, empty)
     sg = jax.lax.stop_gradient
     finite = lambda b: _square_finite(square_map(sg(dyn), sg(ell.center), sg(alpha), b, sg(gamma)), sg(ell))
     sensor = with_load_derivative(sensor, finite, beta, held & ~sm.singular)
@@ -153,12 +171,11 @@ def _min_norm(dyn, ell, alpha, beta, gamma, scale):
     det_g = la.det_congruence2(Q, E) if m == 2 else la.det(g)
     det_g = jnp.where(mn.singular & (beta == 0), 0, jnp.maximum(det_g, 0))
     # The plane's nearest points to the torque ellipse's centre, and to zero torque, in the
-    # E metric; the column space of Q is taken from its well-scaled form (Q J J^T).
+    # E metric; the column space of Q is taken from its well-conditioned basis.
     tol = 16 * max(m, n) * jnp.finfo(Q.dtype).eps
-    coef_c, r2 = la.weighted_least_squares(mn.span, ell.center - mn.b, E, tol)
-    coef_b, _ = la.weighted_least_squares(mn.span, -mn.b, E, tol)
+    (coef_c, r2), (coef_b, _) = la.weighted_least_squares_many(mn.span, (ell.center - mn.b, -mn.b), E, tol)
     r2 = r2 / scale**2
-    center, bias = la.mv(mn.jjt, coef_c), la.mv(mn.jjt, coef_b)
+    center, bias = la.mv(mn.to_task, coef_c), la.mv(mn.to_task, coef_b)
     sigma, w_v, w_m, w_r = _indices_from_matrix(g, det_g)
     flat = mn.singular & (beta > 0)
     empty = r2 >= 1
@@ -173,8 +190,14 @@ def _min_norm(dyn, ell, alpha, beta, gamma, scale):
     # limit (it depends on the approach): report the ellipse collapsed.
     sigma = jnp.where(gone[..., None], jnp.inf, sigma * (qs / jnp.where(empty, 1, root))[..., None])
     q2 = (qs * qs)[..., None, None]
-    matrix = jnp.where(gone[..., None, None], la.safe_div(la.adj(g), jnp.zeros_like(g)), g * q2 / jnp.where(gone, 1, level)[..., None, None])
-    shape = jnp.where(gone[..., None, None], 0, la.safe_div(la.adj(g), det_g[..., None, None]) * level[..., None, None] / q2)
+    matrix = jnp.where(
+        gone[..., None, None],
+        la.safe_div(la.adj(g), jnp.zeros_like(g)),
+        g * q2 / jnp.where(gone, 1, level)[..., None, None],
+    )
+    shape = jnp.where(
+        gone[..., None, None], 0, la.safe_div(la.adj(g), det_g[..., None, None]) * level[..., None, None] / q2
+    )
     return _result(matrix, shape, center, bias, ell, (sigma, w_v, w_m, w_r), r2, empty)
 
 
@@ -207,8 +230,13 @@ def _dynamic(dyn, ell, alpha, beta, gamma):
     shape = jnp.where(held[..., None, None], la.safe_div(la.adj(g0), det_g0[..., None, None]), sig)
     tz = la.mv(B, ell.center)
     det_s = jnp.where(unbounded, 0, det_s)
-    center = la.safe_div(la.mv(adj_s, tz - dm.c), det_s[..., None])
-    bias = la.safe_div(la.mv(adj_s, -dm.c), det_s[..., None])
+    strip = unbounded[..., None]
+    if S.shape[-1] == 2:
+        point = strip_point
+    else:  # S^+ x: the least-squares point with no component along null(S)
+        point = lambda a, x: la.mv(la.null_pinv3(a)[0], x)
+    center = jnp.where(strip, point(S, tz - dm.c), la.safe_div(la.mv(adj_s, tz - dm.c), det_s[..., None]))
+    bias = jnp.where(strip, point(S, -dm.c), la.safe_div(la.mv(adj_s, -dm.c), det_s[..., None]))
     return _result(matrix, shape, center, bias, ell, indices)
 
 
@@ -259,7 +287,7 @@ def _ime(dyn, actuation, alpha, beta, gamma, weighting, redundancy):
     m, n = dyn.jacobian.shape[-2:]
     ell, s = _normalised(torque_ellipse(actuation, weighting), actuation)
     if n == m:
-        out = _square(dyn, ell, alpha, beta, gamma)
+        out = _square(dyn, ell, alpha, beta, gamma, s)
     elif redundancy == "dynamic":
         out = _dynamic(dyn, ell, alpha, beta, gamma)
     else:
@@ -269,6 +297,8 @@ def _ime(dyn, actuation, alpha, beta, gamma, weighting, redundancy):
 
 @functools.partial(jax.jit, static_argnames=("weighting", "space", "redundancy"))
 def _ime_jit(dyn, actuation, load, weighting, space, redundancy):
+    # The load over the whole batch: every mask derived from it then has the batch's shape.
+    load = jnp.broadcast_to(load, batch_shape(dyn, actuation, load))
     one, zero = jnp.ones_like(load), jnp.zeros_like(load)
     if space == "force":
         out = _ime(held_end_point(dyn, load), actuation, one, load, zero, weighting, redundancy)
@@ -277,7 +307,9 @@ def _ime_jit(dyn, actuation, load, weighting, space, redundancy):
     return propagate_nan(out, nan_inputs(dyn, actuation, load))
 
 
-def extended_ime_from_dynamics(dyn, actuation, inv_mass=0.0, *, weighting="min-norm", redundancy="min-norm", check=False):
+def extended_ime_from_dynamics(
+    dyn, actuation, inv_mass=0.0, *, weighting="min-norm", redundancy="min-norm", check=False
+):
     """The extended IME in force space from any source of dynamics.
 
     ``tau = Q F + b`` with ``Q = J^T + inv_mass M J^+`` (eqs. 14-15, with eq. 4's
@@ -329,10 +361,13 @@ def extended_ime_from_dynamics(dyn, actuation, inv_mass=0.0, *, weighting="min-n
     act_lib.check_weighting(weighting)
     check_reading(redundancy)
     load = load_parameter("inv_mass", inv_mass, dyn.jacobian.dtype, check)
-    return _ime_jit(dyn, actuation, load, weighting, "force", redundancy)
+    batch_shape(dyn, actuation, load)  # raises, naming the shapes, before tracing
+    return _ime_jit(dyn, actuation, load, weighting, "force", reading_for(dyn, redundancy))
 
 
-def extended_ime_acceleration_from_dynamics(dyn, actuation, mass=0.0, *, weighting="min-norm", redundancy="min-norm", check=False):
+def extended_ime_acceleration_from_dynamics(
+    dyn, actuation, mass=0.0, *, weighting="min-norm", redundancy="min-norm", check=False
+):
     """The extended IME in acceleration space [m/s^2]: ``mass = 0`` is the dynamic-manipulability ellipsoid.
 
     ``tau = R xdd + b`` with ``R = mass J^T + M J^+``, finite and exact at
@@ -352,4 +387,5 @@ def extended_ime_acceleration_from_dynamics(dyn, actuation, mass=0.0, *, weighti
     act_lib.check_weighting(weighting)
     check_reading(redundancy)
     load = load_parameter("mass", mass, dyn.jacobian.dtype, check)
-    return _ime_jit(dyn, actuation, load, weighting, "acceleration", redundancy)
+    batch_shape(dyn, actuation, load)  # raises, naming the shapes, before tracing
+    return _ime_jit(dyn, actuation, load, weighting, "acceleration", reading_for(dyn, redundancy))

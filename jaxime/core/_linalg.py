@@ -6,7 +6,11 @@ batched GEMM calls that XLA does not fuse. Everything here takes arrays whose
 last one or two axes are the (small) matrix axes and broadcasts over the rest.
 """
 
+import functools
+import itertools
+
 import jax.numpy as jnp
+import numpy as np
 
 
 def mm(a, b):
@@ -154,7 +158,12 @@ def eigvalsh_desc(s, det_s=None):
         small = jnp.where(big == 0, 0, jnp.maximum(det_s, 0) / jnp.where(big == 0, 1, big))
         return jnp.stack([big, small], -1)
     sym = 0.5 * (s + mT(s))
-    return jnp.maximum(jnp.linalg.eigvalsh(sym)[..., ::-1], 0)
+    lam = jnp.maximum(jnp.linalg.eigvalsh(sym)[..., ::-1], 0)
+    if det_s is None:
+        return lam
+    # A determinant known to be 0 (a singular posture) makes the smallest eigenvalue exactly 0,
+    # not the round-off eigvalsh leaves there.
+    return jnp.concatenate([lam[..., :-1], jnp.where(det_s == 0, 0, lam[..., -1:][..., 0])[..., None]], -1)
 
 
 def safe_div(num, den, zero_den=jnp.inf):
@@ -172,6 +181,47 @@ def row_minors2(q):
     """The ``2x2`` minors of an ``(..., N, 2)`` matrix over row pairs ``i < j``, ``(..., N(N-1)/2)``."""
     n = q.shape[-2]
     return jnp.stack([q[..., i, 0] * q[..., j, 1] - q[..., j, 0] * q[..., i, 1] for i, j in _pairs(n)], -1)
+
+
+def row_minors3(q):
+    """The ``3x3`` minors of an ``(..., N, 3)`` matrix over row triples ``i < j < k``, ``(..., C(N, 3))``."""
+    n = q.shape[-2]
+    trip = [(i, j, k) for i in range(n) for j in range(i + 1, n) for k in range(j + 1, n)]
+    return jnp.stack([det3(q[..., list(t), :]) for t in trip], -1)
+
+
+@functools.cache
+def _minor_tables(n, k):
+    """Per column ``j < k``: the row subsets of size ``j + 1`` and, for each member, the index of the
+    subset without it in the previous level; and the final level's index of each ``n - 1``-subset."""
+    levels, prev = [], {(): 0}
+    for j in range(k):
+        subsets = list(itertools.combinations(range(n), j + 1))
+        rows = np.array(subsets, np.int32).reshape(len(subsets), j + 1)
+        drop = np.array([[prev[r[:t] + r[t + 1 :]] for t in range(j + 1)] for r in subsets], np.int32)
+        levels.append((rows, drop.reshape(len(subsets), j + 1)))
+        prev = {r: i for i, r in enumerate(subsets)}
+    last = np.array([prev[tuple(r for r in range(n) if r != i)] for i in range(n)], np.int32)
+    return levels, last
+
+
+def maximal_minors(a):
+    """``n_i = (-1)^i det(a without row i)`` for ``a (..., N, N - 1)``, ``(..., N)``: the generalised cross product.
+
+    By Laplace expansion over growing column prefixes (the minors of the first ``j`` columns over
+    every ``j``-subset of rows, one gather and one reduction per column), ``sum_j j C(N, j)``
+    multiply-adds (441 for ``N = 7``): a polynomial in the entries, so its gradient is exact
+    everywhere. ``jnp.linalg.det``'s is not at singular matrices (its LU-based rule gives 0 for
+    the cofactor of a minor with a zero row and a zero column, as a diagonal generator matrix's
+    minors are), which is where the facet normals of a box live.
+    """
+    n, k = a.shape[-2:]
+    levels, last = _minor_tables(n, k)
+    minors = jnp.ones(a.shape[:-2] + (1,), a.dtype)
+    for j, (rows, drop) in enumerate(levels):
+        sign = np.array([(-1) ** (t + j) for t in range(j + 1)], np.int8).astype(a.dtype)
+        minors = jnp.sum(sign * a[..., rows, j] * minors[..., drop], -1)
+    return minors[..., last] * np.array([(-1) ** i for i in range(n)], np.int8).astype(a.dtype)
 
 
 def compound2(a):
@@ -242,8 +292,10 @@ def solve_spd(a, b):
     return jnp.stack(cols, -1)
 
 
-def weighted_least_squares(x, z, e, tol):
-    """``min_c (x c - z)^T e (x c - z)`` by modified Gram-Schmidt in the ``e`` inner product.
+def weighted_least_squares_many(x, zs, e, tol):
+    """``min_c (x c - z)^T e (x c - z)`` for each ``z`` of ``zs``, by modified Gram-Schmidt in the ``e`` inner product.
+
+    The factorisation of ``x`` is shared by the right-hand sides (one program, not one per ``z``).
 
     Accurate to ``eps`` times the condition of ``x``'s columns (not its square,
     as the normal equations are), and rank-revealing: a column whose part
@@ -255,15 +307,13 @@ def weighted_least_squares(x, z, e, tol):
         positive definite; tol: relative cut-off for dependent columns.
 
     Returns:
-      ``(c (..., m), r2 (...))``: a minimiser and the minimum, ``r2 >= 0``.
+      A list of ``(c (..., m), r2 (...))``, one per ``z``: a minimiser and the minimum, ``r2 >= 0``.
     """
     m = x.shape[-1]
     # Columns and right-hand side in units of their largest entries: no square over- or underflows.
     big = lambda v: jnp.where(jnp.max(jnp.abs(v), -1) > 0, jnp.max(jnp.abs(v), -1), 1)
     col_scale = jnp.stack([big(x[..., :, k]) for k in range(m)], -1)
-    z_scale = big(z)
     x = x / col_scale[..., None, :]
-    z = z / z_scale[..., None]
     dot = lambda u, v: sum_last(u * mv(e, v))
     qs, r = [], [[None] * m for _ in range(m)]
     for k in range(m):
@@ -281,17 +331,77 @@ def weighted_least_squares(x, z, e, tol):
         for j in range(k):
             r[j][k] = coef[j]
         r[k][k] = jnp.where(dep, 0, n)
-    t, proj = z, [jnp.zeros_like(z[..., 0]) for _ in range(m)]
-    for _ in range(2):
-        for j in range(m):
-            p = dot(qs[j], t)
-            proj[j] = proj[j] + p
-            t = t - p[..., None] * qs[j]
-    r2 = jnp.maximum(dot(t, t), 0)
-    c = [None] * m
-    for k in reversed(range(m)):
-        s = proj[k]
-        for j in range(k + 1, m):
-            s = s - r[k][j] * c[j]
-        c[k] = safe_div(s, r[k][k], 0)
-    return jnp.stack(c, -1) * (z_scale[..., None] / col_scale), r2 * z_scale**2
+    out = []
+    for z in zs:
+        z_scale = big(z)
+        t = z / z_scale[..., None]
+        proj = [jnp.zeros_like(t[..., 0]) for _ in range(m)]
+        for _ in range(2):
+            for j in range(m):
+                p = dot(qs[j], t)
+                proj[j] = proj[j] + p
+                t = t - p[..., None] * qs[j]
+        r2 = jnp.maximum(dot(t, t), 0)
+        c = [None] * m
+        for k in reversed(range(m)):
+            s_k = proj[k]
+            for j in range(k + 1, m):
+                s_k = s_k - r[k][j] * c[j]
+            c[k] = safe_div(s_k, r[k][k], 0)
+        out.append((jnp.stack(c, -1) * (z_scale[..., None] / col_scale), r2 * z_scale**2))
+    return out
+
+
+def weighted_least_squares(x, z, e, tol):
+    """:func:`weighted_least_squares_many` for one right-hand side ``z``: ``(c (..., m), r2 (...))``."""
+    return weighted_least_squares_many(x, (z,), e, tol)[0]
+
+
+def orthonormal_columns(x, tol):
+    """An orthonormal basis of the column space of ``x (..., N, m)`` by modified Gram-Schmidt, ``(..., N, m)``.
+
+    A column whose part orthogonal to the earlier ones is below ``tol`` times its
+    own norm is dependent and becomes zero, so the result spans the same space.
+    """
+    qs = []
+    for k in range(x.shape[-1]):
+        v = x[..., :, k]
+        n0 = safe_norm(v)
+        for _ in range(2):
+            for q in qs:
+                v = v - sum_last(q * v)[..., None] * q
+        n = safe_norm(v)
+        dep = n <= tol * n0
+        qs.append(jnp.where(dep[..., None], 0, v / jnp.where(dep, 1, n)[..., None]))
+    return jnp.stack(qs, -1)
+
+
+def null_pinv3(w):
+    """``(w^+, P, z)`` for symmetric PSD ``w (..., 3, 3)`` of rank 2: pseudo-inverse, null projector, unit null vector.
+
+    For such ``w``, ``adj(w) = lambda_1 lambda_2 z z^T``, so ``P = adj(w) / tr adj(w)`` and
+    ``w^+ = (w + P)^-1 - P``: closed form, finite at every ``w`` (where ``w`` is of full rank it is
+    not the pseudo-inverse, and ``z`` is the column of ``adj(w)`` of largest diagonal, normalised).
+    """
+    a = adj(w)
+    tr = jnp.trace(a, axis1=-2, axis2=-1)
+    p = a / jnp.where(tr > 0, tr, 1)[..., None, None]
+    col = jnp.argmax(jnp.diagonal(p, axis1=-2, axis2=-1), -1)
+    z = jnp.take_along_axis(p, col[..., None, None], -1)[..., 0]
+    n = safe_norm(z)
+    z = z / jnp.where(n > 0, n, 1)[..., None]
+    return inv(w + p) - p, p, z
+
+
+def plane_basis3(z):
+    """``(..., 3, 2)``: orthonormal columns spanning the plane normal to the unit ``z (..., 3)``.
+
+    Built from the cross product with the coordinate axis least aligned with ``z`` (a zero ``z``
+    gives zero columns).
+    """
+    ax = jnp.argmin(jnp.abs(z), -1)
+    e = (jnp.arange(3) == ax[..., None]).astype(z.dtype)
+    e1 = jnp.cross(z, e)
+    n = safe_norm(e1)
+    e1 = e1 / jnp.where(n > 0, n, 1)[..., None]
+    return jnp.stack([e1, jnp.cross(z, e1)], -1)

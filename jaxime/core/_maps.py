@@ -31,6 +31,7 @@ import jax
 import jax.numpy as jnp
 
 from . import _linalg as la
+from ._polygon import strip_point, strip_slice
 from ._pytree import pytree_dataclass
 
 
@@ -55,7 +56,14 @@ def jacobian_singular(J):
         det_j = la.det(J)
         return jnp.abs(det_j) <= singular_tolerance(J), det_j
     JT = la.mT(J)
-    det_w = la.sum_last(la.row_minors2(JT) ** 2) if m == 2 else la.det(la.mm(J, JT))  # Cauchy-Binet for m = 2
+    # Cauchy-Binet: a sum of squared minors, whose round-off at a rank-deficient J is eps^2, not
+    # the eps of det(J J^T) formed from the product.
+    if m == 2:
+        det_w = la.sum_last(la.row_minors2(JT) ** 2)
+    elif m == 3:
+        det_w = la.sum_last(la.row_minors3(JT) ** 2)
+    else:
+        det_w = la.det(la.mm(J, JT))
     return det_w <= singular_tolerance(J) ** 2, det_w
 
 
@@ -70,7 +78,9 @@ def with_load_derivative(held, finite, beta, active):
     and only ``d / d beta`` is added. Integer and boolean leaves pass through.
     """
     inexact = lambda x: jnp.issubdtype(x.dtype, jnp.inexact)
-    step = jax.tree_util.tree_map(lambda a, b: a - b if inexact(a) else a, finite(beta), finite(jax.lax.stop_gradient(beta)))
+    step = jax.tree_util.tree_map(
+        lambda a, b: a - b if inexact(a) else a, finite(beta), finite(jax.lax.stop_gradient(beta))
+    )
 
     def add(v, d):
         if not inexact(v):
@@ -97,6 +107,10 @@ class SquareMap:
       bias, center: ``x`` at ``tau = 0`` and at ``tau = ell_center``, the held
         end point's formulas where ``held``.
       finite_bias, finite_center: the same by the finite-load formulas.
+      held_torque: ``h - M J^+ Jd qd``, the torque at zero force with the end point held.
+      strip_r2: at a singular held posture, ``r^2`` of the torque line (2x2) or plane (3x3)
+        against the torque ellipse (``weight`` given), else 0: the strip's (prism's) ellipse is
+        the exact slice.
     """
 
     det_j: jnp.ndarray
@@ -110,6 +124,8 @@ class SquareMap:
     center: jnp.ndarray
     finite_bias: jnp.ndarray
     finite_center: jnp.ndarray
+    held_torque: jnp.ndarray
+    strip_r2: jnp.ndarray
 
 
 def _inverse_map2(J, M, det_j, alpha, beta):
@@ -135,7 +151,7 @@ def _inverse_map2(J, M, det_j, alpha, beta):
     return T, det_k, lam
 
 
-def square_map(dyn, ell_center, alpha, beta, gamma):
+def square_map(dyn, ell_center, alpha, beta, gamma, weight=None):
     J, M = dyn.jacobian, dyn.mass_matrix
     JT = la.mT(J)
     a2 = alpha[..., None, None]
@@ -161,9 +177,64 @@ def square_map(dyn, ell_center, alpha, beta, gamma):
     num_b = la.mv(adj_jt, la.mv(M, la.mv(la.adj(J), acc)) - det_j[..., None] * dyn.bias)
     num_c = num_b + det_j[..., None] * la.mv(adj_jt, ell_center)
     den = (det_j**2)[..., None]
-    bias = jnp.where(held[..., None], la.safe_div(num_b, den), finite_bias)
-    center = jnp.where(held[..., None], la.safe_div(num_c, den), finite_center)
-    return SquareMap(det_j, singular, held, K, b_eff, det_k, T, bias, center, finite_bias, finite_center)
+    held_bias, held_center = la.safe_div(num_b, den), la.safe_div(num_c, den)
+    # The torque at zero force with the end point held, b = h - M J^+ Jd qd (J^+ drops the
+    # vanishing singular value at a singular posture): where J^-T does not exist the set is a
+    # strip, whose offsets and centre line come from b.
+    jjt = la.mm(J, JT)
+    if J.shape[-1] == 2:
+        pinv = _svd_rows2(JT, jjt, det_j**2, singular)[0]
+    else:
+        ridge = 16 * J.shape[-1] * jnp.finfo(J.dtype).eps * jnp.trace(jjt, axis1=-2, axis2=-1)
+        pinv = la.mm(JT, la.inv(jjt + ridge[..., None, None] * eye))
+    torque_bias = dyn.bias - la.mv(M, la.mv(pinv, dyn.jdot_qd))
+    strip_r2 = jnp.zeros_like(det_j)
+    if J.shape[-1] == 2:
+        strip = (held & singular)[..., None]
+        if weight is None:
+            strip_bias, strip_center = strip_point(J, -torque_bias), strip_point(J, ell_center - torque_bias)
+        else:
+            strip_bias, _ = strip_slice(J, torque_bias, weight)
+            strip_center, strip_r2 = strip_slice(J, torque_bias - ell_center, weight)
+        held_bias = jnp.where(strip, strip_bias, held_bias)
+        held_center = jnp.where(strip, strip_center, held_center)
+        strip_r2 = jnp.where(held & singular, strip_r2, 0)
+    elif J.shape[-1] == 3:
+        # The torques J^T F + b form a plane; the force set is a prism along null(J^T) = z.
+        strip = (held & singular)[..., None]
+        strip_bias, strip_center, strip_r2 = _plane_slice3(J, jjt, torque_bias, ell_center, weight)
+        held_bias = jnp.where(strip, strip_bias, held_bias)
+        held_center = jnp.where(strip, strip_center, held_center)
+        strip_r2 = jnp.where(held & singular, strip_r2, 0)
+    bias = jnp.where(held[..., None], held_bias, finite_bias)
+    center = jnp.where(held[..., None], held_center, finite_center)
+    return SquareMap(
+        det_j, singular, held, K, b_eff, det_k, T, bias, center, finite_bias, finite_center, torque_bias, strip_r2
+    )
+
+
+def _plane_slice3(J, jjt, torque_bias, ell_center, weight):
+    """The 3-D analogue of :func:`strip_slice` for a singular (rank-2) 3x3 ``J`` at the held end point.
+
+    The torques the arm can put into the task form the plane ``J^T F + b``; ``F`` is free along
+    the unit null vector ``z`` of ``J^T``. With ``U`` an orthonormal basis of ``z``'s normal plane,
+    ``J^T U`` has full column rank, and the nearest points of the plane to zero torque and to the
+    torque ellipse's centre in the ``E`` metric (Euclidean without ``weight``) are
+    ``U c`` with ``c`` the weighted least-squares coefficients: exact, and with no component
+    along ``z``.
+
+    Returns:
+      ``(bias (..., 3), center (..., 3), r2 (...))``, ``r2`` the squared ``E`` distance from the
+      centre (0 without ``weight``).
+    """
+    _, _, z = la.null_pinv3(jjt)
+    basis = la.plane_basis3(z)
+    span = la.mm(la.mT(J), basis)
+    e = jnp.broadcast_to(jnp.eye(3, dtype=J.dtype), jjt.shape) if weight is None else weight
+    tol = 16 * 3 * jnp.finfo(J.dtype).eps
+    (coef_b, _), (coef_c, r2) = la.weighted_least_squares_many(span, (-torque_bias, ell_center - torque_bias), e, tol)
+    r2 = jnp.zeros_like(r2) if weight is None else r2
+    return la.mv(basis, coef_b), la.mv(basis, coef_c), r2
 
 
 @pytree_dataclass
@@ -174,24 +245,30 @@ class MinNormMap:
       singular: ``(...)`` bool, ``J`` singular within the cut-off.
       Q: ``(..., N, m)``, ``alpha J^T + beta M J^+`` (finite; meaningless where
         ``singular`` with ``beta > 0``, where it grows without bound).
-      span: ``(..., N, m)``, ``Q J J^T = alpha J^T J J^T + beta M J^T``: the same
-        column space as ``Q``, finite and well scaled at every posture.
-      jjt: ``(..., m, m)``, ``J J^T``: ``Q = span (J J^T)^-1``.
+      span: ``(..., N, m)``, a well-conditioned basis of the column space of
+        ``Q = K J^+``, ``K = alpha J^T J + beta M``: ``alpha V + beta M V S^-2`` from
+        ``J``'s SVD for 2 task axes, ``K V`` with ``V`` an orthonormal basis of ``J``'s
+        rows beyond.
+      to_task: ``(..., m, m)``: ``Q x = span c`` for ``x = to_task c``.
       b: ``(..., N)``, the whole bias torque.
     """
 
     singular: jnp.ndarray
     Q: jnp.ndarray
     span: jnp.ndarray
-    jjt: jnp.ndarray
+    to_task: jnp.ndarray
     b: jnp.ndarray
 
 
-def _pinv_rows2(JT, W, det_w):
-    """``J^+ = J^T W^-1 = sum_k (J^T u_k) u_k^T / lambda_k`` with ``W = J J^T`` (2x2) in eigen form.
+def _svd_rows2(JT, W, det_w, drop):
+    """``(J^+, U, s, V)``: the SVD of ``J`` with 2 rows, from the eigen form of ``W = J J^T``.
 
-    Accurate to ``eps / s_min`` near a singularity, as an SVD is; ``adj(W) / det(W)``
-    loses ``eps / s_min^2`` to cancellation.
+    ``J^+ = J^T W^-1 = sum_k (J^T u_k) u_k^T / lambda_k`` is accurate to
+    ``eps / s_min`` near a singularity, as an SVD is (``adj(W) / det(W)`` loses
+    ``eps / s_min^2`` to cancellation). ``U`` ``(..., 2, 2)`` and ``V = [J^T u_k / s_k]``
+    ``(..., N, 2)`` hold the singular vectors as columns, ``s`` ``(..., 2)`` the
+    singular values. Where ``drop``, the smaller singular value counts as 0: its
+    term leaves ``J^+`` and its vector in ``V`` is zero.
     """
     a, b, d = W[..., 0, 0], W[..., 0, 1], W[..., 1, 1]
     flat = (b == 0) & (a == d)
@@ -200,9 +277,14 @@ def _pinv_rows2(JT, W, det_w):
     c, s = jnp.cos(theta), jnp.sin(theta)
     u1, u2 = jnp.stack([c, s], -1), jnp.stack([-s, c], -1)
     lam1 = la.eigh2(W)
-    lam2 = det_w / lam1
+    lam2 = jnp.where(drop, 0, la.safe_div(det_w, lam1, 0))
     ju1, ju2 = la.mv(JT, u1), la.mv(JT, u2)
-    return (ju1[..., :, None] * u1[..., None, :]) / lam1[..., None, None] + (ju2[..., :, None] * u2[..., None, :]) / lam2[..., None, None]
+    pinv = (ju1[..., :, None] * u1[..., None, :]) / lam1[..., None, None]
+    pinv = pinv + (ju2[..., :, None] * u2[..., None, :]) * la.safe_div(jnp.ones_like(lam2), lam2, 0)[..., None, None]
+    s1, s2 = la.safe_sqrt(lam1), la.safe_sqrt(lam2)
+    v1 = la.safe_div(ju1, s1[..., None], 0)
+    v2 = la.safe_div(ju2, s2[..., None], 0)
+    return pinv, jnp.stack([u1, u2], -1), jnp.stack([s1, s2], -1), jnp.stack([v1, v2], -1)
 
 
 def min_norm_map(dyn, alpha, beta, gamma):
@@ -211,16 +293,30 @@ def min_norm_map(dyn, alpha, beta, gamma):
     W = la.mm(J, JT)
     singular, det_w = jacobian_singular(J)
     safe_det = jnp.where(singular, 1, det_w)
+    a2, b2 = alpha[..., None, None], beta[..., None, None]
     if J.shape[-2] == 2:
-        j_pinv = _pinv_rows2(JT, W, safe_det)
+        j_pinv, U, sv, V = _svd_rows2(JT, W, det_w, singular)
+        # Q = K J^+ = K V S^-1 U^T with K = alpha J^T J + beta M: its column space is spanned by
+        # K V S^-2 = alpha V + beta M V S^-2, accurate to J's own conditioning at the held end point
+        # (columns v_k) and continuous in beta there.
+        inv_s2 = la.safe_div(jnp.ones_like(sv), sv * sv, 0)
+        span = a2 * V + b2 * la.mm(M, V) * inv_s2[..., None, :]
+        to_task = U * la.safe_div(jnp.ones_like(sv), sv, 0)[..., None, :]  # Q (U S^-1 c) = span c
+        # A finite load at a singular posture: Q grows without bound; keep it finite (it is not used).
+        j_pinv = jnp.where(singular[..., None, None], _svd_rows2(JT, W, safe_det, jnp.zeros_like(singular))[0], j_pinv)
     else:
         j_pinv = la.mm(JT, la.adj(W) / safe_det[..., None, None])
-    a2, b2 = alpha[..., None, None], beta[..., None, None]
+        V = la.orthonormal_columns(JT, 16 * max(J.shape[-2:]) * jnp.finfo(J.dtype).eps)
+        span = a2 * la.mm(JT, la.mm(J, V)) + b2 * la.mm(M, V)
+        to_task = la.mm(J, V)
     Q = a2 * JT + b2 * la.mm(M, j_pinv)
-    span = a2 * la.mm(JT, W) + b2 * la.mm(M, JT)
     g = dyn.gravity
-    b = dyn.bias + la.mv(la.mm(M, j_pinv), (1 - gamma)[..., None] * g - dyn.jdot_qd) - (gamma * alpha)[..., None] * la.mv(JT, g)
-    return MinNormMap(singular, Q, span, W, b)
+    b = (
+        dyn.bias
+        + la.mv(la.mm(M, j_pinv), (1 - gamma)[..., None] * g - dyn.jdot_qd)
+        - (gamma * alpha)[..., None] * la.mv(JT, g)
+    )
+    return MinNormMap(singular, Q, span, to_task, b)
 
 
 @pytree_dataclass

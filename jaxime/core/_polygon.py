@@ -23,8 +23,8 @@ def unit(v):
     return u / jnp.where(n > 0, n, 1)[..., None], n * big
 
 
-def zonogon_preimage(gens, tz, inv_num, inv_den, qt_num, qt_den, bias):
-    """``{x : Q (x - bias) in Zg}`` for the zonogon ``Zg = tz + gens box(-1, 1)`` and an invertible ``Q``.
+def zonogon_preimage(gens, tz, inv_num, inv_den, qt_num, qt_den, bias, b=None, use_b=None):
+    """``{x : Q x + b in Zg}`` for the zonogon ``Zg = tz + gens box(-1, 1)`` and an invertible ``Q``.
 
     ``Q^-1 = inv_num / inv_den`` and ``Q^T = qt_num / qt_den`` are given as finite
     matrices over scalars that may vanish (a singular posture at the held end
@@ -33,7 +33,11 @@ def zonogon_preimage(gens, tz, inv_num, inv_den, qt_num, qt_den, bias):
     Args:
       gens: ``(..., 2, M)`` the zonogon's generators; tz: ``(..., 2)`` its centre.
       inv_num, qt_num: ``(..., 2, 2)``; inv_den, qt_den: ``(...)``.
-      bias: ``(..., 2)``, ``x`` at ``tau = 0``.
+      bias: ``(..., 2)``, ``x`` at ``tau = 0`` (``-Q^-1 b``).
+      b: ``(..., 2)``, the torque at ``x = 0``; where ``use_b`` (or everywhere if
+        ``use_b`` is None and ``b`` is given) the facets' offsets come from it,
+        ``(h +- n . (tz - b)) / |Q^T n|``, which stay exact where ``bias`` is at
+        infinity; elsewhere from ``bias``.
 
     Returns:
       ``(vertices (..., 2M, 2) counter-clockwise, normals (..., 2M, 2) unit,
@@ -58,11 +62,63 @@ def zonogon_preimage(gens, tz, inv_num, inv_den, qt_num, qt_den, bias):
     reach_plus = jnp.where(exists, la.safe_div(h + nc, qtn), jnp.inf)  # from bias along +u
     reach_minus = jnp.where(exists, la.safe_div(h - nc, qtn), jnp.inf)
     u_bias = la.sum_last(jnp.where(u == 0, 0, u * bias[..., None, :]))
+    plus, minus = u_bias + reach_plus, -u_bias + reach_minus
+    if b is not None:
+        nb = la.sum_last(n * b[..., None, :])
+        by_b = (jnp.where(exists, la.safe_div(h + nc - nb, qtn), jnp.inf), jnp.where(exists, la.safe_div(h - nc + nb, qtn), jnp.inf))
+        pick = jnp.ones(plus.shape[:-1], bool) if use_b is None else use_b
+        plus = jnp.where(pick[..., None], by_b[0], plus)
+        minus = jnp.where(pick[..., None], by_b[1], minus)
     normals = jnp.concatenate([u, -u], -2)
-    offsets = jnp.concatenate([u_bias + reach_plus, -u_bias + reach_minus], -1)
+    offsets = jnp.concatenate([plus, minus], -1)
     offsets = jnp.where(jnp.isnan(offsets), jnp.inf, offsets)
     inradius = jnp.min(jnp.where(exists, la.safe_div(h, qtn), jnp.inf), -1)
     return verts, normals, offsets, inradius, jnp.concatenate([exists, exists], -1)
+
+
+def _top_direction(a):
+    """``(e, s^2)``: the top left singular vector and squared singular value of 2x2 ``a``, closed form."""
+    w = la.mm(a, la.mT(a))
+    p, q, r = w[..., 0, 0], 0.5 * (w[..., 0, 1] + w[..., 1, 0]), w[..., 1, 1]
+    flat = (q == 0) & (p == r)
+    # Shim to avoid NaNs in atan2's gradient at an isotropic w, where any direction will do.
+    theta = 0.5 * jnp.arctan2(jnp.where(flat, 0, 2 * q), jnp.where(flat, 1, p - r))
+    return jnp.stack([jnp.cos(theta), jnp.sin(theta)], -1), la.eigh2(w)
+
+
+def strip_slice(a, d, weight):
+    """The slice of ``{tau : tau^T E tau <= 1}`` by the line ``tau = a^T x + d``, for 2x2 ``a`` of rank one.
+
+    At a singular posture of the held end point the torques a square arm can
+    put into the task form a line, ``a^T x`` with ``a = J``; the force set is a
+    strip along ``a``'s null direction. Writing ``a = s e f^T``, ``x = t e + ...``:
+    the line is ``t s f + d``, nearest the origin in the ``E`` metric at
+    ``t = -(f^T E d) / (s f^T E f)``, where the squared distance is
+    ``r^2 = d^T E d - (f^T E d)^2 / (f^T E f)``.
+
+    Returns:
+      ``(center (..., 2), r2 (...))``: the point ``t e`` (its component along the
+      null direction, which is free, set to 0), and ``r^2``.
+    """
+    e, s2 = _top_direction(a)
+    s = la.safe_sqrt(s2)
+    f = la.safe_div(la.mv(la.mT(a), e), s[..., None], 0)
+    fe = la.mv(weight, f)
+    fef, fed = la.sum_last(f * fe), la.sum_last(fe * d)
+    t = -la.safe_div(fed, s * fef, 0)
+    r2 = la.sum_last(d * la.mv(weight, d)) - la.safe_div(fed * fed, fef, 0)
+    return e * t[..., None], jnp.maximum(r2, 0)
+
+
+def strip_point(a, x):
+    """The point of an unbounded strip's centre line: ``e (e . a x) / |a|^2`` along ``a``'s top singular direction.
+
+    For ``a`` (``(..., 2, 2)``) of rank one, ``a = s e f^T``, this is the
+    least-squares solution of ``a^T p = x`` (in the Euclidean metric) with no
+    component along the strip's unbounded direction.
+    """
+    e, lam = _top_direction(a)
+    return e * la.safe_div(la.sum_last(e * la.mv(a, x)), lam, 0)[..., None]
 
 
 def halfplane_polygon(normals, offsets, exists):

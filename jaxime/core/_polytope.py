@@ -1,5 +1,8 @@
 """The exact set of task forces (or accelerations) the actuators can produce: a polygon in the plane.
 
+This module holds the planar sets (``m = 2``) and the public measures; a spatial task space
+(``m = 3``) is dispatched to :mod:`._polytope_spatial`, which documents its cases.
+
 The actuators reach the joint torques ``Z = A box(lower, upper)`` (a zonotope).
 Square arm: the set is the zonogon ``Q^-1 (Z - b)``, one facet pair per
 actuator. Redundant arm:
@@ -20,62 +23,15 @@ import jax.numpy as jnp
 
 from . import _actuation as act_lib
 from . import _linalg as la
-from ._dynamics import check_dynamics, check_reading, held_end_point, load_parameter
+from ._dynamics import batch_shape, check_dynamics, check_reading, held_end_point, load_parameter, reading_for
 from ._ellipse import torque_ellipse
 from ._ime import nan_inputs, propagate_nan
 from ._maps import dynamic_map, min_norm_map, square_map, with_load_derivative
-from ._polygon import halfplane_polygon, unit, zonogon_preimage
-from ._pytree import pytree_dataclass
+from ._polygon import halfplane_polygon, strip_point, unit, zonogon_preimage
+from ._polytope_result import Polytope, polytope_result
+from ._polytope_spatial import check_spatial, is_box, spatial_polytope
 
-
-@pytree_dataclass
-class Polytope:
-    """The exact set of task forces (accelerations) at each posture; leading axes ``...`` are the batch.
-
-    The set is ``{x : normals @ x <= offsets}`` [N or m/s^2].
-
-    Attributes:
-      vertices: ``(..., K, m)``, counter-clockwise in the plane; slots past
-        ``count`` repeat the first vertex, so the array always draws a closed polygon.
-      vertex_mask: ``(..., K)`` bool, the slots that hold a vertex.
-      count: ``(...)`` int32, the number of vertices.
-      normals: ``(..., H, m)``, unit outward facet normals (zero for a facet that
-        does not exist at this posture).
-      offsets: ``(..., H)``, ``inf`` for a facet that does not exist.
-      center: ``(..., m)``, the extended IME's centre (the image of the torque
-        zonotope's centre).
-      bias: ``(..., m)``, the force (acceleration) at zero joint torque, as
-        :attr:`~jaxime.ExtendedIME.bias`.
-      inradius: ``(...)``, the distance from ``center`` to the nearest facet (0 if
-        outside or empty): the force guaranteed in every direction about the
-        centre, which the ellipse's ``w_m`` approximates from below.
-      zero_margin: ``(...)``, the distance from zero force (acceleration) to the
-        boundary, 0 where zero lies outside: what the arm can push in every
-        direction starting from rest (under gravity, while holding itself up).
-      empty: ``(...)`` bool, no actuator command holds the posture (min-norm reading).
-      unbounded: ``(...)`` bool, a singular posture at the held end point: the set is
-        a strip, unbounded along the singular direction; its vertices are not finite.
-    """
-
-    vertices: jnp.ndarray
-    vertex_mask: jnp.ndarray
-    count: jnp.ndarray
-    normals: jnp.ndarray
-    offsets: jnp.ndarray
-    center: jnp.ndarray
-    bias: jnp.ndarray
-    inradius: jnp.ndarray
-    zero_margin: jnp.ndarray
-    empty: jnp.ndarray
-    unbounded: jnp.ndarray
-
-
-def _result(verts, count, normals, offsets, center, bias, inradius, empty, unbounded):
-    inradius = jnp.where(empty, 0, jnp.maximum(inradius, 0))
-    zero_margin = jnp.where(empty, 0, jnp.maximum(jnp.min(offsets, -1), 0))
-    count = count.astype(jnp.int32)
-    mask = jnp.arange(verts.shape[-2], dtype=jnp.int32) < count[..., None]
-    return Polytope(verts, mask, count, normals, offsets, center, bias, inradius, zero_margin, empty, unbounded)
+__all__ = ["Polytope", "acceleration_polytope_from_dynamics", "force_polytope_from_dynamics"]
 
 
 def _square_polygon(sm, J, M, actuation, alpha, finite_only):
@@ -94,19 +50,27 @@ def _square_polygon(sm, J, M, actuation, alpha, finite_only):
     bias = jnp.where(held[..., None], sm.bias, sm.finite_bias)
     center = jnp.where(held[..., None], sm.center, sm.finite_center)
     gens = act_lib.generators(actuation)
-    verts, normals, offsets, inradius, _ = zonogon_preimage(gens, tau_c, inv_num, inv_den, qt_num, qt_den, bias)
+    strip = held & (det_j == 0)
+    verts, normals, offsets, inradius, exists = zonogon_preimage(
+        gens, tau_c, inv_num, inv_den, qt_num, qt_den, bias, sm.held_torque, strip
+    )
+    # A strip's centre need not map to the zonotope's: measure from it directly.
+    slack = jnp.where(exists, offsets - la.sum_last(normals * center[..., None, :]), jnp.inf)
+    inradius = jnp.where(strip, jnp.min(slack, -1), inradius)
     count = jnp.full(inradius.shape, verts.shape[-2], jnp.int32)
     false = jnp.zeros(inradius.shape, bool)
-    return _result(verts, count, normals, offsets, center, bias, inradius, false, held & (det_j == 0))
+    return polytope_result(verts, count, normals, offsets, center, bias, inradius, false, strip)
 
 
 def _square(dyn, actuation, alpha, beta, gamma):
-    sm = square_map(dyn, act_lib.torque_center(actuation), alpha, beta, gamma)
+    sm = square_map(dyn, act_lib.torque_center(actuation), alpha, beta, gamma, torque_ellipse(actuation).weight)
     poly = _square_polygon(sm, dyn.jacobian, dyn.mass_matrix, actuation, alpha, False)
     sg = jax.lax.stop_gradient
 
     def finite(b):
-        smf = square_map(sg(dyn), act_lib.torque_center(sg(actuation)), sg(alpha), b, sg(gamma))
+        smf = square_map(
+            sg(dyn), act_lib.torque_center(sg(actuation)), sg(alpha), b, sg(gamma), sg(torque_ellipse(actuation).weight)
+        )
         return _square_polygon(smf, sg(dyn.jacobian), sg(dyn.mass_matrix), sg(actuation), sg(alpha), True)
 
     return with_load_derivative(poly, finite, beta, sm.held & ~sm.singular)
@@ -120,13 +84,15 @@ def _dynamic(dyn, actuation, alpha, beta, gamma):
     adj_s = la.adj(S)
     gens = la.mm(B, act_lib.generators(actuation))  # the torque zonotope's image under B
     tz = la.mv(B, act_lib.torque_center(actuation))
-    bias = la.safe_div(la.mv(adj_s, -dm.c), det_s[..., None])
-    center = la.safe_div(la.mv(adj_s, tz - dm.c), det_s[..., None])
+    strip = unbounded[..., None]
+    bias = jnp.where(strip, strip_point(S, -dm.c), la.safe_div(la.mv(adj_s, -dm.c), det_s[..., None]))
+    center = jnp.where(strip, strip_point(S, tz - dm.c), la.safe_div(la.mv(adj_s, tz - dm.c), det_s[..., None]))
     one = jnp.ones_like(det_s)
-    verts, normals, offsets, inradius, _ = zonogon_preimage(gens, tz, adj_s, det_s, S, one, bias)
+    # S x + c in B Z: the offsets from c are finite at every posture.
+    verts, normals, offsets, inradius, _ = zonogon_preimage(gens, tz, adj_s, det_s, S, one, bias, dm.c)
     count = jnp.full(inradius.shape, verts.shape[-2], jnp.int32)
     false = jnp.zeros(inradius.shape, bool)
-    return _result(verts, count, normals, offsets, center, bias, inradius, false, unbounded)
+    return polytope_result(verts, count, normals, offsets, center, bias, inradius, false, unbounded)
 
 
 def _min_norm(dyn, actuation, alpha, beta, gamma, weighting="min-norm"):
@@ -153,15 +119,17 @@ def _min_norm(dyn, actuation, alpha, beta, gamma, weighting="min-norm"):
     tol = 16 * max(m, N) * jnp.finfo(mn.Q.dtype).eps
     coef_c, _ = la.weighted_least_squares(mn.span, tau_c - mn.b, ell.weight, tol)
     coef_b, _ = la.weighted_least_squares(mn.span, -mn.b, ell.weight, tol)
-    center, bias = la.mv(mn.jjt, coef_c), la.mv(mn.jjt, coef_b)
+    center, bias = la.mv(mn.to_task, coef_c), la.mv(mn.to_task, coef_b)
     dist = jnp.where(exists, offsets - la.sum_last(normals * center[..., None, :]), jnp.inf)
     inradius = jnp.where(mn.singular & (beta > 0), 0, jnp.min(dist, -1))
     false = jnp.zeros(inradius.shape, bool)
-    return _result(verts, count, normals, offsets, center, bias, inradius, empty, false)
+    return polytope_result(verts, count, normals, offsets, center, bias, inradius, empty, false)
 
 
-def _polytope(dyn, actuation, alpha, beta, gamma, redundancy):
+def _polytope(dyn, actuation, alpha, beta, gamma, redundancy, box, space):
     m, n = dyn.jacobian.shape[-2:]
+    if m == 3:
+        return spatial_polytope(dyn, actuation, alpha, beta, gamma, redundancy, box, space)
     if n == m:
         return _square(dyn, actuation, alpha, beta, gamma)
     if redundancy == "dynamic":
@@ -169,25 +137,36 @@ def _polytope(dyn, actuation, alpha, beta, gamma, redundancy):
     return _min_norm(dyn, actuation, alpha, beta, gamma)
 
 
-@functools.partial(jax.jit, static_argnames=("space", "redundancy"))
-def _polytope_jit(dyn, actuation, load, space, redundancy):
+@functools.partial(jax.jit, static_argnames=("space", "redundancy", "box"))
+def _polytope_jit(dyn, actuation, load, space, redundancy, box=False):
+    # The load over the whole batch: every mask derived from it then has the batch's shape.
+    load = jnp.broadcast_to(load, batch_shape(dyn, actuation, load))
     one, zero = jnp.ones_like(load), jnp.zeros_like(load)
     if space == "force":
-        out = _polytope(held_end_point(dyn, load), actuation, one, load, zero, redundancy)
+        out = _polytope(held_end_point(dyn, load), actuation, one, load, zero, redundancy, box, space)
     else:
-        out = _polytope(dyn, actuation, load, one, one, redundancy)
+        out = _polytope(dyn, actuation, load, one, one, redundancy, box, space)
     return propagate_nan(out, nan_inputs(dyn, actuation, load))
 
 
-def _check_planar(dyn):
-    if dyn.jacobian.shape[-2] != 2:
+def _check_task_space(dyn, actuation):
+    """Raises unless ``m`` is 2 or 3; returns the static ``box`` flag (``m = 3``, ``A = I`` known on the host)."""
+    m = dyn.jacobian.shape[-2]
+    if m not in (2, 3):
         raise ValueError(
-            f"dynamics.jacobian: the exact polytope needs a planar task space (m = 2), got m = {dyn.jacobian.shape[-2]}"
+            f"dynamics.jacobian: the exact polytope needs a planar (m = 2) or spatial position (m = 3) task space, "
+            f"got m = {m} (shape {tuple(dyn.jacobian.shape)}); keep 2 or 3 task axes (for m = 6, use the ellipse, "
+            "jaxime.extended_ime_from_dynamics)"
         )
+    if m == 2:
+        return False
+    box = is_box(actuation)
+    check_spatial(dyn, actuation, box)
+    return box
 
 
 def force_polytope_from_dynamics(dyn, actuation, inv_mass=0.0, *, redundancy="min-norm", check=False):
-    """The exact set of end-point forces from any source of dynamics (planar task space).
+    """The exact set of end-point forces from any source of dynamics (planar or spatial task space).
 
     ``{F : Q F + b in A box(lower, upper)}`` (min-norm reading, the default) or the
     image of the torque zonotope under the arm's dynamics (``"dynamic"``); see
@@ -195,26 +174,43 @@ def force_polytope_from_dynamics(dyn, actuation, inv_mass=0.0, *, redundancy="mi
     (``inv_mass = 0``) and the two readings.
 
     Args:
-      dyn: a :class:`~jaxime.Dynamics` with ``m = 2`` task axes and ``N >= 2`` joints.
+      dyn: a :class:`~jaxime.Dynamics` with ``m = 2`` or ``m = 3`` task axes and ``N >= m`` joints.
       actuation: an :class:`~jaxime.Actuation` on the ``N`` joints (batch axes allowed).
       inv_mass: ``1 / Mp`` [1/kg], ``>= 0``; 0 is the end point held still.
       redundancy: ``"min-norm"`` (default) or ``"dynamic"``.
       check: check traced values too; see :func:`~jaxime.extended_ime_from_dynamics`.
 
     Returns:
-      A :class:`Polytope` [N]. A square arm and the dynamic reading give ``2M``
+      A :class:`Polytope` [N]. In the plane, a square arm and the dynamic reading give ``2M``
       vertices and facets (one pair per actuator); the min-norm reading of a
       redundant arm at most ``2F`` (``F`` facet pairs of the torque zonotope).
+      In space (``m = 3``) the vertices are unordered and the counts are, per case
+      (``K`` vertex slots, ``H`` facets, padded as :class:`Polytope` says):
+
+      - square arm (``N = 3``): ``K = M (M - 1) + 2``, ``H = 2 C(M, 2)`` (8 and 6 for ``M = 3``);
+      - min-norm, ``A = I`` (a concrete identity alignment): ``K = 4N - 4``, ``H = 2N``;
+      - min-norm, any other alignment: ``H = 2 C(M, N - 1)``; ``K = 220`` for ``N = 4, M = 8``
+        (see :mod:`jaxime.core._polytope_spatial` for the formula), and for ``N >= 5`` no
+        vertices inside ``jit`` (``K = 0``; ``jaxime.core._polytope3.slice_vertices_host`` gives
+        them on the host);
+      - dynamic reading: ``K = (M + 1) M + 2``, ``H = 2 C(M + 1, 2)`` (one extra generator keeps
+        the held singular posture exact).
+
+    Raises:
+      ValueError: ``m`` not 2 or 3; for ``m = 3`` with a general alignment, more than 4096
+        facet pairs ``C(M, N - 1)``, or ``N = 4`` with ``M > 13`` (past the kernels' limits:
+        use the host-side vertices).
     """
     check_dynamics(dyn, actuation)
     check_reading(redundancy)
-    _check_planar(dyn)
+    box = _check_task_space(dyn, actuation)
     load = load_parameter("inv_mass", inv_mass, dyn.jacobian.dtype, check)
-    return _polytope_jit(dyn, actuation, load, "force", redundancy)
+    batch_shape(dyn, actuation, load)  # raises, naming the shapes, before tracing
+    return _polytope_jit(dyn, actuation, load, "force", reading_for(dyn, redundancy), box)
 
 
 def acceleration_polytope_from_dynamics(dyn, actuation, mass=0.0, *, redundancy="min-norm", check=False):
-    """The exact set of end-point accelerations [m/s^2] under a load of ``mass`` (planar task space).
+    """The exact set of end-point accelerations [m/s^2] under a load of ``mass`` (planar or spatial task space).
 
     ``{xdd : R xdd + b in Z}`` with ``R = mass J^T + M J^+`` (min-norm), or the
     image of ``Z`` (``"dynamic"``). At ``mass = 0`` the dynamic reading is the set
@@ -225,10 +221,13 @@ def acceleration_polytope_from_dynamics(dyn, actuation, mass=0.0, *, redundancy=
       mass: the load ``Mp`` [kg], ``>= 0``.
 
     Returns:
-      A :class:`Polytope` [m/s^2].
+      A :class:`Polytope` [m/s^2], with the counts of :func:`force_polytope_from_dynamics`
+      except in the dynamic reading with ``m = 3``: ``K = M (M - 1) + 2``, ``H = 2 C(M, 2)``
+      (no end point is held, so no extra generator).
     """
     check_dynamics(dyn, actuation)
     check_reading(redundancy)
-    _check_planar(dyn)
+    box = _check_task_space(dyn, actuation)
     load = load_parameter("mass", mass, dyn.jacobian.dtype, check)
-    return _polytope_jit(dyn, actuation, load, "acceleration", redundancy)
+    batch_shape(dyn, actuation, load)  # raises, naming the shapes, before tracing
+    return _polytope_jit(dyn, actuation, load, "acceleration", reading_for(dyn, redundancy), box)

@@ -1,16 +1,19 @@
 """Reductions of any posture function over grids larger than memory, on one device or many.
 
 The grid is the Cartesian product of 1-D axes, walked in row-major order in
-blocks of ``chunk`` points per device inside one compiled loop; only running
-reductions (min, max, mean, argmin, argmax) are kept. Each block is split over
-the devices with a :class:`jax.sharding.NamedSharding`, so the same call runs
-on one CPU, every GPU of a host, or every device of a ``jax.distributed``
-cluster. Grid positions are carried as mixed-radix digits (one int32 per axis),
-so grids may hold more than ``2^31`` points without 64-bit integers.
-"""
+tiles of ``chunk`` points, one tile per device per step of one compiled loop;
+only running reductions (min, max, mean, argmin, argmax) are kept. The devices
+form a :class:`jax.sharding.Mesh` and each reduces its own tile
+(:func:`jax.shard_map`), so the same call runs on one CPU, every GPU of a host,
+or every device of a ``jax.distributed`` cluster, and gives the same bits on
+each: the per-tile results are folded in tile order, not in the order of a
+device-count-dependent all-reduce. Grid positions are carried as mixed-radix
+digits (one int32 per axis), so grids may hold more than ``2^31`` points
+without 64-bit integers."""
 
 import functools
 import math
+import zlib
 
 import numpy as np
 
@@ -73,9 +76,9 @@ def _add_digits(a, b, shape):
 
 
 def _reduce_all(values, valid, reductions, chunk):
-    """Every reduction of every value over one block, in one pass (a single variadic reduce).
+    """Every reduction of every value over one tile, in one pass (a single variadic reduce).
 
-    The block is cut into rows of ``gcd(chunk, 1024)`` points: the rows are reduced
+    The tile is cut into rows of ``gcd(chunk, 1024)`` points: the rows are reduced
     first, then the row results, so a float32 sum's error grows with the row
     length and the number of rows, not with the chunk.
     """
@@ -150,7 +153,7 @@ def _init_state(dtype, ndim, reductions):
         s["argmax"] = jnp.zeros(ndim, jnp.int32)
     if "mean" in reductions:
         s["sum"] = jnp.zeros((), dtype)
-        s["comp"] = jnp.zeros((), dtype)  # Neumaier compensation across blocks
+        s["comp"] = jnp.zeros((), dtype)  # Neumaier compensation across tiles
     return s
 
 
@@ -160,57 +163,78 @@ def _as_dict(values):
     return {"value": values}
 
 
+def _add_tiles(state, tiles, at, chunk):
+    """Folds one block's per-tile reductions (each ``(T,)``, in tile order) into the running state.
+
+    Min and max are exact in any order; their arguments go to the first tile,
+    then the first point, holding the best value. The sums are added one tile
+    at a time, in tile order, so the rounding is that of the sequence of tiles
+    whatever the number of devices that computed them.
+    """
+    st = dict(state)
+    big = jnp.iinfo(jnp.int32).max
+    tile_start = jax.lax.iota(jnp.int32, next(iter(tiles.values())).shape[0]) * chunk
+    for kind, better in (("min", jnp.less), ("max", jnp.greater)):
+        if kind not in st:
+            continue
+        v = tiles[kind]
+        best = jnp.min(v) if kind == "min" else jnp.max(v)
+        if "arg" + kind in tiles:
+            first = jnp.min(jnp.where(v == best, tile_start + tiles["arg" + kind], big))
+            st["arg" + kind] = jnp.where(better(best, st[kind]), at(first), st["arg" + kind])
+        st[kind] = jnp.minimum(st[kind], best) if kind == "min" else jnp.maximum(st[kind], best)
+    if "sum" in st:
+        total, comp = st["sum"], st["comp"]
+        for x in tiles["sum"].astype(total.dtype):
+            t = total + x
+            comp = comp + jnp.where(jnp.abs(total) >= jnp.abs(x), (total - t) + x, (x - t) + total)
+            total = t
+        st["sum"], st["comp"] = total, comp
+    return st
+
+
 @functools.partial(jax.jit, static_argnames=("fn", "shape", "chunk", "steps", "reductions", "mesh"))
 def _sweep_jit(axes, *, fn, shape, chunk, steps, reductions, mesh):
     ndim = len(shape)
+    axis = mesh.axis_names[0]
     block = chunk * mesh.size
     strides = [math.prod(shape[d + 1 :]) for d in range(ndim)]
-    offsets = jax.lax.iota(jnp.int32, block)
-    offsets = jax.lax.with_sharding_constraint(offsets, NamedSharding(mesh, PartitionSpec(mesh.axis_names[0])))
-    off_digits = _digits(offsets, strides, shape, block)
     step_digits = [jnp.int32(0 if s > block else (block // s) % n) for s, n in zip(strides, shape)]
     dtype = jnp.result_type(*axes)
 
-    probe = jax.eval_shape(lambda q: _as_dict(fn(q)), jax.ShapeDtypeStruct((block, ndim), dtype))
+    probe = jax.eval_shape(lambda q: _as_dict(fn(q)), jax.ShapeDtypeStruct((chunk, ndim), dtype))
     for name, leaf in probe.items():
-        if leaf.shape != (block,):
+        if leaf.shape != (chunk,):
             raise ValueError(
-                f"fn: expected each value to have shape (points,) = ({block},) for points (points, {ndim}), got {name!r} of shape {leaf.shape}"
+                f"fn: expected each value to have shape (points,) = ({chunk},) for points (points, {ndim}), got {name!r} of shape {leaf.shape}"
             )
 
-    def body(_, carry):
-        start, state = carry
-        digits, past_end = _add_digits(start, off_digits, shape)
-        q = jnp.stack([ax.astype(dtype)[i] for ax, i in zip(axes, digits)], -1)
-        values = _as_dict(fn(q))
-        reduced = _reduce_all(values, ~past_end, reductions, chunk)
-        new = {}
-        for name in values:
-            st, r = dict(state[name]), reduced[name]
-            # The winner's digits from its scalar offset: no gather from the sharded block.
-            at = lambda j: jnp.stack(_add_digits(start, _digits(j, strides, shape, block), shape)[0])  # noqa: E731
-            if "min" in st:
-                better = r["min"] < st["min"]
-                if "argmin" in r:
-                    st["argmin"] = jnp.where(better, at(r["argmin"]), st["argmin"])
-                st["min"] = jnp.minimum(st["min"], r["min"])
-            if "max" in st:
-                better = r["max"] > st["max"]
-                if "argmax" in r:
-                    st["argmax"] = jnp.where(better, at(r["argmax"]), st["argmax"])
-                st["max"] = jnp.maximum(st["max"], r["max"])
-            if "sum" in st:
-                x, total = r["sum"].astype(st["sum"].dtype), st["sum"]
-                t = total + x
-                st["comp"] = st["comp"] + jnp.where(jnp.abs(total) >= jnp.abs(x), (total - t) + x, (x - t) + total)
-                st["sum"] = t
-            new[name] = st
-        start, _ = _add_digits(start, step_digits, shape)
-        return start, new
+    def per_device(axes):
+        # Device k of the mesh owns tile k of every block: grid points [k chunk, (k + 1) chunk) past the block's start.
+        offsets = jax.lax.axis_index(axis) * chunk + jax.lax.iota(jnp.int32, chunk)
+        off_digits = _digits(offsets, strides, shape, block)
 
-    state = {name: _init_state(leaf.dtype, ndim, reductions) for name, leaf in probe.items()}
-    start = [jnp.int32(0)] * ndim
-    _, state = jax.lax.fori_loop(0, steps, body, (start, state))
+        def body(_, carry):
+            start, state = carry
+            digits, past_end = _add_digits(start, off_digits, shape)
+            q = jnp.stack([ax.astype(dtype)[i] for ax, i in zip(axes, digits)], -1)
+            values = _as_dict(fn(q))
+            # Scalars per tile, gathered so that every device folds the same (T,) values in the same order.
+            tiles = jax.lax.all_gather(_reduce_all(values, ~past_end, reductions, chunk), axis)
+            # The winner's digits from its scalar offset in the block: no gather of grid points.
+            at = lambda j: jnp.stack(_add_digits(start, _digits(j, strides, shape, block), shape)[0])  # noqa: E731
+            new = {name: _add_tiles(state[name], tiles[name], at, chunk) for name in values}
+            start, _ = _add_digits(start, step_digits, shape)
+            return start, new
+
+        state = {name: _init_state(leaf.dtype, ndim, reductions) for name, leaf in probe.items()}
+        start = [jnp.int32(0)] * ndim
+        return jax.lax.fori_loop(0, steps, body, (start, state))[1]
+
+    # Every device folds the same gathered tiles in the same order, so the state is replicated; the
+    # varying-value check cannot see that through all_gather, hence check_vma=False.
+    replicated = PartitionSpec()
+    state = jax.shard_map(per_device, mesh=mesh, in_specs=(replicated,), out_specs=replicated, check_vma=False)(axes)
 
     count = math.prod(shape)
     out = {}
@@ -231,32 +255,83 @@ def _sweep_jit(axes, *, fn, shape, chunk, steps, reductions, mesh):
     return out
 
 
+def _check_same_call_everywhere(axes, shape, chunk, reductions, devices):
+    """Raises where the processes of a ``jax.distributed`` run did not all call ``sweep`` alike.
+
+    Each process would otherwise compile its own program for the shared mesh and
+    wait on collectives that never match, or combine tiles of different grids.
+    """
+    from jax.experimental import multihost_utils
+
+    digest = [zlib.crc32(np.ascontiguousarray(np.asarray(a)).tobytes()) & 0x7FFFFFFF for a in axes]
+    ids = [d.id for d in devices]
+    mine = np.array(
+        [len(shape), *shape, chunk, len(devices), zlib.crc32(np.array(ids, np.int64).tobytes()) & 0x7FFFFFFF]
+        + [REDUCTIONS.index(r) for r in reductions]
+        + [-1] * (len(REDUCTIONS) - len(reductions))
+        + digest,
+        np.int64,
+    )
+    # Lengths must agree before the values can be compared.
+    multihost_utils.assert_equal(np.array([mine.size], np.int64), "sweep: processes passed grids of different ranks")
+    try:
+        multihost_utils.assert_equal(mine, "mismatch")
+    except AssertionError:
+        raise ValueError(
+            f"sweep: process {jax.process_index()} of {jax.process_count()} was called with other axes, chunk, "
+            f"reductions or devices than another process (here: shape {shape}, chunk {chunk}, reductions "
+            f"{reductions}, {len(devices)} devices). In a jax.distributed run every process calls sweep with the "
+            "same fn, axes, chunk, reductions and devices."
+        ) from None
+
+
 def sweep(fn, axes, *, chunk=1 << 18, reductions=("min", "max", "mean", "argmax"), devices=None):
     """Reduces ``fn`` over the grid ``axes[0] x axes[1] x ...`` without holding the grid in memory.
 
-    Points are visited in row-major order (the last axis fastest), ``chunk``
-    points per device per step, all steps inside one compiled loop; a block's
-    points are spread over ``devices`` with a ``NamedSharding`` and the
-    reductions are combined across them by XLA. The result does not depend on
-    ``chunk`` or on the number of devices, up to the rounding of the mean.
+    Points are visited in row-major order (the last axis fastest) in tiles of
+    ``chunk`` consecutive points; each step of one compiled loop hands one tile
+    to each device of ``devices`` (a :class:`~jax.sharding.Mesh` over them, so
+    the devices of every process of a ``jax.distributed`` cluster by default).
+    Each device reduces its tile; the per-tile scalars are gathered and folded
+    into the running reductions in tile order, the sums one tile at a time
+    (compensated). So the result is the same, bit for bit, on one device or on
+    many, in one process or several (devices of one kind): it depends on
+    ``chunk`` (through the rounding of the mean), never on the number of devices.
+
+    In a multi-process run (after :func:`jax.distributed.initialize`), every
+    process calls ``sweep`` with the same arguments; the reductions come back
+    replicated, readable on every process. See ``docs/CLUSTER.md``.
 
     Args:
       fn: pure function ``q (P, D) -> {name: (P,)}`` (or a single ``(P,)`` array,
-        named ``"value"``), vectorised over points. Values should be NaN-free
-        (jaxime's indices are): a NaN propagates into min, max and mean.
+        named ``"value"``), vectorised over points; it is called with ``P = chunk``.
+        Values should be NaN-free (jaxime's indices are): a NaN propagates into
+        min, max and mean.
       axes: sequence of ``D`` 1-D arrays, the grid's coordinates per axis
-        (e.g. ``(q1_axis, q2_axis, inv_mass_axis)``).
+        (e.g. ``(q1_axis, q2_axis, inv_mass_axis)``). Neither the grid nor any
+        axis needs to divide by ``chunk`` or by the number of devices.
       chunk: points per device per step; bounds the memory in use.
       reductions: any of ``"min"``, ``"max"``, ``"mean"``, ``"argmin"``, ``"argmax"``.
-      devices: devices to spread each block over (default: all of ``jax.devices()``).
+      devices: distinct devices to spread the work over, in tile order (default:
+        ``jax.devices()``, all devices of all processes). In a multi-process run
+        the list must hold at least one device of every calling process.
 
     Returns:
-      ``{name: SweepResult}``.
+      ``{name: SweepResult}``, every array replicated over ``devices``.
+
+    Raises:
+      ValueError: for bad arguments, and in a multi-process run where the
+        processes passed different axes, chunk, reductions or devices.
 
     Example:
+      >>> arm, act = jaxime.PlanarArm.paper_simulation(), jaxime.Actuation.biarticular()
       >>> fn = lambda q: {"w_m": jaxime.planar2_indices(arm, act, q[:, :2], q[:, 2]).w_m}
-      >>> out = jaxime.sweep(fn, (th, th, jnp.array([0.0, 2.0])), chunk=1 << 20)
-      >>> out["w_m"].max, out["w_m"].argmax_point   # best value and its (q1, q2, inv_mass)
+      >>> th = jnp.linspace(-jnp.pi, jnp.pi, 33)
+      >>> out = jaxime.sweep(fn, (th, th, jnp.array([0.0, 2.0])), chunk=1 << 10)
+      >>> out["w_m"].argmax_point.shape   # the best point's (q1, q2, inv_mass)
+      (3,)
+      >>> round(float(out["w_m"].max), 3)   # the best w_m [N] over the 33 x 33 x 2 grid
+      1.309
     """
     axes = tuple(jnp.asarray(a) for a in axes)
     if not axes:
@@ -267,13 +342,27 @@ def sweep(fn, axes, *, chunk=1 << 18, reductions=("min", "max", "mean", "argmax"
     bad = [r for r in reductions if r not in REDUCTIONS]
     if bad or not reductions:
         raise ValueError(f"reductions: expected a non-empty subset of {REDUCTIONS}, got {tuple(reductions)}")
+    reductions = tuple(sorted(set(reductions)))
     devices = list(jax.devices() if devices is None else devices)
+    if not devices or len({d.id for d in devices}) != len(devices):
+        raise ValueError(f"devices: expected a non-empty list of distinct devices, got {devices}")
+    here = jax.process_index()
+    if not any(d.process_index == here for d in devices):
+        raise ValueError(
+            f"devices: none of the {len(devices)} devices belongs to this process (process {here} of "
+            f"{jax.process_count()}); pass devices that include jax.local_devices(), or leave devices=None "
+            "for jax.devices(), every device of every process"
+        )
     chunk = int(chunk)
     if chunk < 1 or chunk * len(devices) >= 2**31:
         raise ValueError(f"chunk: expected 1 <= chunk and chunk * {len(devices)} devices < 2^31, got {chunk}")
     shape = tuple(int(a.shape[0]) for a in axes)
     steps = -(-math.prod(shape) // (chunk * len(devices)))
     mesh = Mesh(np.array(devices), ("points",))
-    return _sweep_jit(
-        axes, fn=fn, shape=shape, chunk=chunk, steps=steps, reductions=tuple(sorted(set(reductions))), mesh=mesh
-    )
+    if len({d.process_index for d in devices}) > 1:
+        if {d.process_index for d in devices} == set(range(jax.process_count())):
+            _check_same_call_everywhere(axes, shape, chunk, reductions, devices)
+        # Inputs of a program over several processes are global arrays; the axes are the same everywhere.
+        replicated = NamedSharding(mesh, PartitionSpec())
+        axes = tuple(jax.device_put(np.asarray(a), replicated) for a in axes)
+    return _sweep_jit(axes, fn=fn, shape=shape, chunk=chunk, steps=steps, reductions=reductions, mesh=mesh)

@@ -11,6 +11,9 @@ figures compute in the precision JAX is set to (float64 once ``jax_enable_x64`` 
 - optimisation: :func:`search_vs_grid_figure`, :func:`best_posture_map_figure`, :func:`design_figure`
   (:func:`optimisation_figures`);
 - models written by others: :func:`index_grid`, :func:`heatmap_figure`, :func:`mujoco_model_figures`;
+- a spatial arm (the Panda, ``robots`` extra): :func:`panda_polytopes_figure`, :func:`panda_force_map_figure`,
+  :func:`panda_vs_pycapacity_figure`, :func:`spatial_figures`; 3-D drawing: :func:`draw_polytope3`,
+  :func:`draw_ellipsoid`, :func:`polytope_faces`;
 - everything: :func:`reproduce`.
 """
 
@@ -45,6 +48,9 @@ from ._plot import draw_ellipse as draw_ellipse
 from ._plot import draw_polygon as draw_polygon
 from ._plot import figure as new_figure
 from ._plot import style as style
+from ._plot3d import draw_ellipsoid as draw_ellipsoid
+from ._plot3d import draw_polytope3 as draw_polytope3
+from ._plot3d import polytope_faces as polytope_faces
 from ._reproduce import check_output_folder as check_output_folder
 from ._reproduce import reproduce as reproduce
 from ._search import best_posture_map_figure as best_posture_map_figure
@@ -52,6 +58,14 @@ from ._search import search_vs_grid_figure as search_vs_grid_figure
 from ._sim import actuator_torques_figures as actuator_torques_figures
 from ._sim import load_forces_figure as load_forces_figure
 from ._sim import sensor_forces_figures as sensor_forces_figures
+from ._spatial import PandaPolytopes as PandaPolytopes
+from ._spatial import PeerComparison as PeerComparison
+from ._spatial import panda_arm as panda_arm
+from ._spatial import peer_figure as panda_vs_pycapacity_figure
+from ._spatial import polytopes_figure as panda_polytopes_figure
+from ._spatial_map import PandaForceMap as PandaForceMap
+from ._spatial_map import force_map_figure as panda_force_map_figure
+from ._spatial_map import spatial_figures as spatial_figures
 from ._studies import study_figures as study_figures
 from ._vertical import vertical_plane_figure as vertical_plane_figure
 
@@ -63,13 +77,18 @@ __all__ = [
     "GradientData",
     "HoldingMaps",
     "IndexGrid",
+    "PandaForceMap",
+    "PandaPolytopes",
+    "PeerComparison",
     "actuator_torques_figures",
     "best_posture_map_figure",
     "check_output_folder",
     "design_figure",
     "draw_arm",
     "draw_ellipse",
+    "draw_ellipsoid",
     "draw_polygon",
+    "draw_polytope3",
     "ellipse_field_figure",
     "gradient_data",
     "gradient_figure",
@@ -83,14 +102,20 @@ __all__ = [
     "mujoco_model_figures",
     "new_figure",
     "optimisation_figures",
+    "panda_arm",
+    "panda_force_map_figure",
+    "panda_polytopes_figure",
+    "panda_vs_pycapacity_figure",
     "packaged_model",
     "paper_cases",
     "paper_tables",
     "polygon_deviation",
+    "polytope_faces",
     "reproduce",
     "save_figure",
     "search_vs_grid_figure",
     "sensor_forces_figures",
+    "spatial_figures",
     "study_figures",
     "style",
     "torque_sets_figure",

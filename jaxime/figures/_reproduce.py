@@ -103,6 +103,12 @@ def _step_models(out, quick):
     return {"models": mujoco_model_figures(out, quick=quick)}
 
 
+def _step_spatial(out, quick):
+    from ._spatial_map import spatial_figures
+
+    return {"spatial": spatial_figures(out, quick=quick)}
+
+
 #: ``(name, step, required)``: a required step that fails makes the run fail; an optional one
 #: whose packages are missing is skipped.
 STEPS = (
@@ -111,6 +117,7 @@ STEPS = (
     ("workspace maps, gradient field, load sweep, a redundant arm holding itself", _step_studies, True),
     ("posture search and actuator design", _step_optimisation, True),
     ("models written by others (optional extra)", _step_models, False),
+    ("a spatial arm: the Panda's 3-D force polytopes (optional extra: robots)", _step_spatial, False),
 )
 
 
@@ -153,7 +160,7 @@ def reproduce(out="results", quick=False, log=None):
             numbers.update(fn(out, quick))
             status = "done"
         except ImportError as e:
-            status = "skipped (optional packages not installed)" if not required else f"failed: {e}"
+            status = f"skipped (optional packages not installed: {e})" if not required else f"failed: {e}"
             if required:
                 failures.append((name, str(e)))
         except Exception as e:  # noqa: BLE001 - a failed step must not stop the others or half-write the report

@@ -63,9 +63,15 @@ class MujocoArm:
     ``vmap`` and ``grad``.
 
     Example:
-      >>> arm = jaxime.MujocoArm.from_mjcf("arm.xml", site="hand", axes="xy")
-      >>> dyn, act = arm.evaluate(q)          # q: (..., N)
-      >>> ime = jaxime.extended_ime_from_dynamics(dyn, act, inv_mass=0.0)
+      >>> import mujoco
+      >>> planar, bi = jaxime.PlanarArm.paper_simulation(), jaxime.Actuation.biarticular()
+      >>> model = mujoco.MjModel.from_xml_string(jaxime.sim.mjcf(planar, bi))  # or from_mjcf("arm.xml", ...)
+      >>> arm = jaxime.models.MujocoArm.from_model(model, site="end", axes="xy")
+      >>> q = jnp.array([0.765, 1.567])                           # (..., N)
+      >>> dyn, act = arm.evaluate(q)  # compiles the MJX model, ~15 s  # doctest: +SKIP
+      >>> ime = jaxime.extended_ime_from_dynamics(dyn, act, inv_mass=0.0)  # doctest: +SKIP
+      >>> round(float(ime.w_m), 3)  # as jaxime.extended_ime on the planar arm  # doctest: +SKIP
+      0.941
 
     Attributes:
       qpos0: ``(nq,)`` posture of the joints that are not varied.

@@ -73,9 +73,12 @@ class ChainArm:
     with respect to it gives the derivatives in its masses, inertias, origins.
 
     Example:
-      >>> arm = ChainArm.from_urdf(example_robot("panda"), link="panda_hand_tcp", axes="xyz")
-      >>> dyn = arm.dynamics(q, qd)            # q, qd: (..., 7)
-      >>> poly = jaxime.force_polytope_from_dynamics(dyn, arm.actuation())
+      >>> from jaxime.models import ChainArm, example_robot
+      >>> path = example_robot("panda")  # needs example-robot-data, jaxime[robots]  # doctest: +SKIP
+      >>> arm = ChainArm.from_urdf(path, link="panda_hand_tcp", axes="xyz")  # doctest: +SKIP
+      >>> q, qd = jnp.zeros(7), jnp.zeros(7)                       # (..., 7)
+      >>> dyn = arm.dynamics(q, qd)  # doctest: +SKIP
+      >>> poly = jaxime.force_polytope_from_dynamics(dyn, arm.actuation())  # doctest: +SKIP
 
     Attributes:
       origin_rotation: ``(N, 3, 3)`` joint ``k``'s frame at ``q_k = 0`` in its

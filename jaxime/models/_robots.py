@@ -65,7 +65,8 @@ def example_robot(name):
         the stems).
 
     Example:
-      >>> arm = jaxime.models.ChainArm.from_urdf(jaxime.models.example_robot("panda"), link="panda_hand_tcp")
+      >>> path = jaxime.models.example_robot("panda")  # needs example-robot-data, jaxime[robots]  # doctest: +SKIP
+      >>> arm = jaxime.models.ChainArm.from_urdf(path, link="panda_hand_tcp")  # doctest: +SKIP
     """
     urdfs = _urdfs()
     key = str(name)

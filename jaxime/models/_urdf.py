@@ -305,8 +305,10 @@ def load_urdf(
         or MuJoCo's compiler rejects the model (its message is included).
 
     Example:
-      >>> model = load_urdf(panda_urdf, joints=[f"panda_joint{i}" for i in range(1, 8)])
-      >>> model.nv, model.nu
+      >>> from jaxime.models import example_robot, load_urdf
+      >>> panda_urdf = example_robot("panda")  # needs example-robot-data, jaxime[robots]  # doctest: +SKIP
+      >>> model = load_urdf(panda_urdf, joints=[f"panda_joint{i}" for i in range(1, 8)])  # doctest: +SKIP
+      >>> model.nv, model.nu  # doctest: +SKIP
       (7, 7)
     """
     spec = load_urdf_spec(

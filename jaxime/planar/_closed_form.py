@@ -64,7 +64,8 @@ class Planar2Indices:
 
 
 def _hypot(x, y):
-    return jnp.sqrt(x * x + y * y)
+    # Scaled by the larger entry: x^2 + y^2 would underflow at tiny loads near a singular posture.
+    return jnp.hypot(x, y)
 
 
 @pytree_dataclass
@@ -158,7 +159,7 @@ def _indices(k, q2, beta, held):
     p = jnp.where(mfe, abs_j, det_k) * k.sqrt_det_e
     w_m = s / zmax
     w_v = jnp.where(p > 0, s / jnp.where(p > 0, p, 1), jnp.inf)
-    w_r = p * s / (zmax * zmax)
+    w_r = (p / zmax) * (s / zmax)  # as two ratios: zmax^2 would underflow at tiny loads
     sigma1 = jnp.where(s > 0, zmax / jnp.where(s > 0, s, 1), jnp.inf)
     sigma2 = p / zmax
     return (w11, w12, w21, w22, s, abs_j), (w_v, w_m, w_r, sigma1, sigma2)
@@ -196,8 +197,9 @@ def _planar2_jit(arm, actuation, q, beta, weighting):
     (w_v, w_m, w_r, sigma1, sigma2, inradius), abs_j = values(k, q2, beta, beta == 0)
     # At the held end point, d / d inv_mass is the finite-load formulas' one-sided derivative.
     sg = jax.lax.stop_gradient
-    finite = lambda b: values(sg(k), sg(q2), b, jnp.zeros_like(b, bool))[0]
     active = (beta == 0) & (abs_j > 0)
+    # Inactive entries evaluate the finite-load formulas at beta = 1, where they are finite.
+    finite = lambda b: values(sg(k), sg(q2), jnp.where(active, b, 1), jnp.zeros_like(b, bool))[0]
     w_v, w_m, w_r, sigma1, sigma2, inradius = with_load_derivative((w_v, w_m, w_r, sigma1, sigma2, inradius), finite, beta, active)
     f = torque / length  # the unit of force
     w_v, w_m, inradius, sigma1, sigma2 = w_v * f * f, w_m * f, inradius * f, sigma1 / f, sigma2 / f
@@ -247,8 +249,11 @@ def planar2_indices(arm, actuation, q, inv_mass=0.0, *, weighting="min-norm", ch
 
     Example:
       >>> arm, act = jaxime.PlanarArm.paper_simulation(), jaxime.Actuation.biarticular()
-      >>> q = jnp.stack(jnp.meshgrid(th1, th2, indexing="ij"), -1)   # (n1, n2, 2)
-      >>> jaxime.planar2_indices(arm, act, q, inv_mass=2.0).w_m.shape  # (n1, n2)
+      >>> th1, th2 = jnp.linspace(-jnp.pi, jnp.pi, 5), jnp.linspace(0.1, 3.0, 4)
+      >>> q = jnp.stack(jnp.meshgrid(th1, th2, indexing="ij"), -1)   # (5, 4, 2)
+      >>> out = jaxime.planar2_indices(arm, act, q, inv_mass=2.0)
+      >>> out.w_m.shape
+      (5, 4)
     """
     check_weighting(weighting)
     q, beta = _check(arm, actuation, q, inv_mass, check)

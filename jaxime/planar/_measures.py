@@ -112,11 +112,11 @@ def extended_ime(arm, actuation, q, qd=None, inv_mass=0.0, *, weighting="min-nor
     Example:
       >>> arm = jaxime.PlanarArm.paper_simulation()
       >>> act = jaxime.Actuation.biarticular()
-      >>> th = jnp.linspace(-jnp.pi, jnp.pi, 64)
-      >>> q = jnp.stack(jnp.meshgrid(th, th, indexing="ij"), -1)   # (64, 64, 2)
+      >>> th = jnp.linspace(-jnp.pi, jnp.pi, 16)
+      >>> q = jnp.stack(jnp.meshgrid(th, th, indexing="ij"), -1)   # (16, 16, 2)
       >>> ime = jaxime.extended_ime(arm, act, q, inv_mass=jnp.array([0.0, 2.0])[:, None, None])
       >>> ime.w_m.shape
-      (2, 64, 64)
+      (2, 16, 16)
     """
     return arm_measure("ime", arm, actuation, q, qd, inv_mass, "inv_mass", check, weighting=weighting, redundancy=redundancy)
 
@@ -137,9 +137,12 @@ def force_polytope(arm, actuation, q, qd=None, inv_mass=0.0, *, redundancy="min-
     the arm guarantees in every direction, which ``w_m`` approximates from below.
 
     Example:
+      >>> arm, act = jaxime.PlanarArm.paper_simulation(), jaxime.Actuation.biarticular()
       >>> poly = jaxime.force_polytope(arm, act, jnp.array([0.765, 1.567]), inv_mass=2.0)
-      >>> poly.vertices.shape, poly.inradius.shape
+      >>> poly.vertices.shape, poly.inradius.shape   # a hexagon: 3 actuators on 2 joints
       ((6, 2), ())
+      >>> round(float(poly.inradius), 3)   # the force it can apply in every direction [N]
+      0.447
     """
     return arm_measure("polytope", arm, actuation, q, qd, inv_mass, "inv_mass", check, redundancy=redundancy)
 

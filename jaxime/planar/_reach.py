@@ -71,8 +71,11 @@ def posture_at_target(arm, q_free, target, elbow=1.0):
 
     Example:
       >>> arm = jaxime.PlanarArm.create([0.5, 0.4, 0.3])
-      >>> q, gap = jaxime.posture_at_target(arm, jnp.array([0.3]), jnp.array([0.6, 0.4]))
-      >>> jaxime.forward_kinematics(arm, q)   # (0.6, 0.4), as gap == 0
+      >>> q, gap = jaxime.planar.posture_at_target(arm, jnp.array([0.3]), jnp.array([0.6, 0.4]))
+      >>> float(gap)
+      0.0
+      >>> [round(float(x), 4) for x in jaxime.planar.forward_kinematics(arm, q)]   # on the target
+      [0.6, 0.4]
     """
     target = _check_target(arm, target, 2)
     n, dtype = arm.n_links, arm.lengths.dtype

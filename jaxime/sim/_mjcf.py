@@ -48,11 +48,14 @@ def _check(arm, actuation, load_mass):
     if not isinstance(actuation, Actuation):
         raise TypeError(f"actuation: expected a jaxime.Actuation, got {type(actuation).__name__}")
     if arm.lengths.ndim != 1:
-        raise ValueError(f"arm: expected one arm (lengths of shape (N,)), got lengths of shape {tuple(arm.lengths.shape)}")
+        raise ValueError(
+            f"arm: expected one arm (lengths of shape (N,)), got lengths of shape {tuple(arm.lengths.shape)}"
+        )
     n = arm.n_links
     if actuation.alignment.ndim != 2:
         raise ValueError(
-            f"actuation: a MuJoCo model needs a constant alignment of shape (N, M), got {tuple(actuation.alignment.shape)}"
+            "actuation: a MuJoCo model needs a constant alignment of shape (N, M), "
+            f"got {tuple(actuation.alignment.shape)}"
         )
     if actuation.n_joints != n:
         raise ValueError(f"actuation: drives {actuation.n_joints} joints, the arm has {n} links")
@@ -77,7 +80,7 @@ def _check(arm, actuation, load_mass):
         _positive("load_mass", load_mass, "give a positive load mass, or none for an arm without a load")
 
 
-def actuator_names(actuation):
+def actuator_names(actuation: Actuation) -> tuple[str, ...]:
     """MJCF names of the actuators: ``actuation.names`` made unique, else ``act1, act2, ...``."""
     m = actuation.n_actuators
     raw = actuation.names or tuple(f"act{i + 1}" for i in range(m))
@@ -88,7 +91,19 @@ def actuator_names(actuation):
     return tuple(names)
 
 
-def mjcf(arm, actuation, *, load_mass=None, sensor=False, posture=None, load_inertia=None, solref=SENSOR_SOLREF, solimp=SENSOR_SOLIMP, timestep=None):
+def mjcf(
+    arm: PlanarArm,
+    actuation: Actuation,
+    *,
+    load_mass: float | None = None,
+    sensor: bool = False,
+    posture: np.ndarray | None = None,
+    hold_joints: tuple[int, ...] = (),
+    load_inertia: float | None = None,
+    solref: tuple[float, float] = SENSOR_SOLREF,
+    solimp: tuple[float, ...] = SENSOR_SOLIMP,
+    timestep: float | None = None,
+) -> str:
     """The MuJoCo model (MJCF XML) of a planar arm and its actuators.
 
     Joints are hinges about z (``joint1 ... jointN``, relative angles), links lie
@@ -114,6 +129,13 @@ def mjcf(arm, actuation, *, load_mass=None, sensor=False, posture=None, load_ine
       sensor: set-up 2: the end point is held at a world site ``sensor`` by a
         stiff ``connect`` equality.
       posture: ``(N,)`` joint angles at which to place ``sensor`` (default zeros).
+      hold_joints: with ``sensor``, joints (0-based) held at ``posture`` by stiff
+        ``joint`` equalities named ``hold<j+1>``, with the sensor's ``solref`` and
+        ``solimp``. A redundant arm whose end point is held still has ``N - 2``
+        degrees of freedom of self-motion, which a constant command may drive
+        away from a static reading (the equilibrium can be unstable); holding
+        ``N - 2`` joints keeps the arm static, and the torque those holds carry
+        says how far the command is from one that holds the posture by itself.
       load_inertia: the load's rotational inertia [kg m^2] (default
         ``1e-2 Mp l_N^2``); any positive value gives the same forces.
       solref, solimp: the holding constraint's MuJoCo parameters (default
@@ -131,6 +153,11 @@ def mjcf(arm, actuation, *, load_mass=None, sensor=False, posture=None, load_ine
     if sensor and load_mass is not None:
         raise ValueError("load_mass, sensor: choose a load on the end point or a sensor holding it, not both")
     n = arm.n_links
+    hold_joints = tuple(int(j) for j in hold_joints)
+    if hold_joints and not sensor:
+        raise ValueError("hold_joints: holds joints of an arm whose end point a sensor holds; give sensor=True")
+    if any(not 0 <= j < n for j in hold_joints) or len(set(hold_joints)) != len(hold_joints):
+        raise ValueError(f"hold_joints: expected distinct joint indices in [0, {n}), got {hold_joints}")
     lengths = np.asarray(arm.lengths, dtype=float)
     masses = np.asarray(arm.masses, dtype=float)
     com = np.asarray(arm.com, dtype=float)
@@ -141,7 +168,10 @@ def mjcf(arm, actuation, *, load_mass=None, sensor=False, posture=None, load_ine
     out = [
         '<mujoco model="jaxime planar arm">',
         '  <compiler angle="radian" inertiafromgeom="false" autolimits="true"/>',
-        f'  <option gravity="{_vec(gx, gy, 0.0)}" timestep="{_num(timestep or (SENSOR_TIMESTEP if sensor else 2e-3))}">',
+        (
+            f'  <option gravity="{_vec(gx, gy, 0.0)}" '
+            f'timestep="{_num(timestep or (SENSOR_TIMESTEP if sensor else 2e-3))}">'
+        ),
         '    <flag contact="disable"/>',
         "  </option>",
         "  <default>",
@@ -157,16 +187,23 @@ def mjcf(arm, actuation, *, load_mass=None, sensor=False, posture=None, load_ine
         out += [
             f'{indent}<body name="link{i + 1}" pos="{_vec(pos, 0.0, 0.0)}">',
             f'{indent}  <joint name="joint{i + 1}"/>',
-            f'{indent}  <inertial pos="{_vec(com[i], 0.0, 0.0)}" mass="{_num(masses[i])}" '
-            f'diaginertia="{_vec(_ROD_XX * izz, izz, izz)}"/>',
-            f'{indent}  <geom type="capsule" fromto="{_vec(0.0, 0.0, 0.0, lengths[i], 0.0, 0.0)}" size="{_num(width)}"/>',
+            (
+                f'{indent}  <inertial pos="{_vec(com[i], 0.0, 0.0)}" mass="{_num(masses[i])}" '
+                f'diaginertia="{_vec(_ROD_XX * izz, izz, izz)}"/>'
+            ),
+            (
+                f'{indent}  <geom type="capsule" fromto="{_vec(0.0, 0.0, 0.0, lengths[i], 0.0, 0.0)}" '
+                f'size="{_num(width)}"/>'
+            ),
         ]
         indent += "  "
     end = lengths[-1]
     out.append(f'{indent}<site name="end" pos="{_vec(end, 0.0, 0.0)}"/>')
     if load_mass is not None:
         mp = float(load_mass)
-        ip = _positive("load_inertia", 1e-2 * mp * end**2 if load_inertia is None else load_inertia, "give a positive value")
+        ip = _positive(
+            "load_inertia", 1e-2 * mp * end**2 if load_inertia is None else load_inertia, "give a positive value"
+        )
         ip = float(ip)
         out += [
             f'{indent}<body name="load" pos="{_vec(end, 0.0, 0.0)}">',
@@ -176,11 +213,11 @@ def mjcf(arm, actuation, *, load_mass=None, sensor=False, posture=None, load_ine
             f'{indent}  <site name="load"/>',
             f"{indent}</body>",
         ]
-    for i in reversed(range(n)):
+    for _ in range(n):
         indent = indent[:-2]
         out.append(f"{indent}</body>")
+    q0 = np.zeros(n) if posture is None else np.asarray(posture, dtype=float).reshape(n)
     if sensor:
-        q0 = np.zeros(n) if posture is None else np.asarray(posture, dtype=float).reshape(n)
         p = np.asarray(forward_kinematics(arm, q0), dtype=float)
         out.append(f'    <site name="sensor" pos="{_vec(p[0], p[1], 0.0)}" size="{_num(width)}"/>')
     out.append("  </worldbody>")
@@ -206,8 +243,17 @@ def mjcf(arm, actuation, *, load_mass=None, sensor=False, posture=None, load_ine
     if sensor:
         out += [
             "  <equality>",
-            f'    <connect name="sensor" site1="end" site2="sensor" solref="{_vec(*solref)}" '
-            f'solimp="{_vec(*solimp)}"/>',
+            (
+                f'    <connect name="sensor" site1="end" site2="sensor" solref="{_vec(*solref)}" '
+                f'solimp="{_vec(*solimp)}"/>'
+            ),
+        ]
+        out += [
+            f'    <joint name="hold{j + 1}" joint1="joint{j + 1}" polycoef="{_vec(q0[j], 0.0, 0.0, 0.0, 0.0)}" '
+            f'solref="{_vec(*solref)}" solimp="{_vec(*solimp)}"/>'
+            for j in hold_joints
+        ]
+        out += [
             "  </equality>",
         ]
     if load_mass is not None:
@@ -216,7 +262,7 @@ def mjcf(arm, actuation, *, load_mass=None, sensor=False, posture=None, load_ine
     return "\n".join(out) + "\n"
 
 
-def mjcf_spec(arm, actuation, **kwargs):
+def mjcf_spec(arm: PlanarArm, actuation: Actuation, **kwargs):
     """:func:`mjcf` as a ``mujoco.MjSpec``, to edit further before compiling."""
     import mujoco
 
