@@ -30,7 +30,9 @@ def main():
     os.makedirs(args.out, exist_ok=True)
 
     d = jaxime.figures.design_figure(os.path.join(args.out, "actuator_design.png"), quick=args.quick)
-    print(f"paper's arm, load {1 / d['inv_mass']:g} kg, {d['points']} task points, budget {d['budget']:g} N m, lattice of {d['lattice']} splits ({d['scan_s']:.1f} s)")
+    print(
+        f"paper's arm, load {1 / d['inv_mass']:g} kg, {d['points']} task points, budget {d['budget']:g} N m, lattice of {d['lattice']} splits ({d['scan_s']:.1f} s)"
+    )
     for kind in ("mean", "worst"):
         r = d[kind]
         print(f"{kind:>5} w_m: gradient {r['best']:.5f} N at {fmt(r['best_limits'])} | lattice {r['lattice_best']:.5f} at {fmt(r['lattice_best_limits'])} "
@@ -40,7 +42,9 @@ def main():
     # The same design in library calls, with the link lengths chosen too (same 2 m total):
     arm = jaxime.PlanarArm.paper_simulation()
     points = jaxime.optim.region_points(jaxime.figures.DESIGN_REGION, 5 if args.quick else 10)
-    both = jaxime.optim.design_actuation(arm, [[1, 0, 1], [0, 1, 1]], 2.0, points=points, kind="worst", inv_mass=2.0, optimize_lengths=True)
+    both = jaxime.optim.design_actuation(
+        arm, [[1, 0, 1], [0, 1, 1]], 2.0, points=points, kind="worst", inv_mass=2.0, optimize_lengths=True
+    )
     print(f"worst w_m with the lengths chosen too: {float(both.objective):.5f} N at limits ({', '.join(f'{v:.3f}' for v in both.limits)}) N m, "
           f"lengths ({', '.join(f'{v:.3f}' for v in both.lengths)}) m")  # fmt: skip
     print("wrote", os.path.join(args.out, "actuator_design.png"))

@@ -41,7 +41,7 @@ def walk(old, new, path=()):
             else:
                 yield from walk(old[k], new[k], path + (k,))
     elif isinstance(old, list) and isinstance(new, list) and len(old) == len(new):
-        for i, (a, b) in enumerate(zip(old, new)):
+        for i, (a, b) in enumerate(zip(old, new, strict=False)):
             yield from walk(a, b, path + (str(i),))
     elif _number(old) is not None and _number(new) is not None:
         yield "number", path, _number(old), _number(new)
@@ -92,7 +92,9 @@ def main():
             differ.append((".".join(path), a, b, None))
         else:
             only.append((kind, ".".join(path)))
-    print(f"{same} numbers agree (rtol {args.rtol:g}, atol {args.atol:g}); {len(differ)} differ; {len(only)} entries in one file only")
+    print(
+        f"{same} numbers agree (rtol {args.rtol:g}, atol {args.atol:g}); {len(differ)} differ; {len(only)} entries in one file only"
+    )
     for key, a, b, r in sorted(differ):
         print(f"  {key}: {a!r} -> {b!r}" + ("" if r is None else f"  (rel. {r:.2e})"))
     for kind, key in sorted(only):

@@ -41,7 +41,7 @@ def sample_targets(key, n, reach):
 
 def init_mlp(key, sizes):
     params = []
-    for k, (m, n) in zip(jax.random.split(key, len(sizes) - 1), itertools.pairwise(sizes)):
+    for k, (m, n) in zip(jax.random.split(key, len(sizes) - 1), itertools.pairwise(sizes), strict=False):
         params.append((jax.random.normal(k, (m, n)) * np.sqrt(1.0 / m), jnp.zeros(n)))
     return params
 
@@ -117,7 +117,9 @@ def main():
     w_net, q_net = jax.block_until_ready(predict(params, test))
     t_net = time.perf_counter() - t0
 
-    search = lambda: jaxime.optim.optimize_posture(arm, act, "w_m", inv_mass=INV_MASS, target=test, restarts=restarts, steps=search_steps)
+    search = lambda: jaxime.optim.optimize_posture(
+        arm, act, "w_m", inv_mass=INV_MASS, target=test, restarts=restarts, steps=search_steps
+    )
     t0 = time.perf_counter()
     res = jax.block_until_ready(search())
     t_first = time.perf_counter() - t0
@@ -127,7 +129,9 @@ def main():
     w_opt = np.asarray(res.objective)
     ratio = np.asarray(w_net) / w_opt
     end = np.asarray(jaxime.planar.forward_kinematics(arm, q_net))
-    print(f"held-out targets: {n_test}; end-point error of the network's postures: {np.max(np.abs(end - np.asarray(test))):.1e} m")
+    print(
+        f"held-out targets: {n_test}; end-point error of the network's postures: {np.max(np.abs(end - np.asarray(test))):.1e} m"
+    )
     print(f"achieved w_m, network / per-target search: mean {ratio.mean():.4f}, median {np.median(ratio):.4f}, min {ratio.min():.4f}; "
           f"within 1%: {np.mean(ratio > 0.99):.0%}, within 5%: {np.mean(ratio > 0.95):.0%}")  # fmt: skip
     print(f"time per target: network {t_net / n_test * 1e6:.1f} us, search {t_search / n_test * 1e3:.2f} ms "
@@ -155,7 +159,10 @@ def write_figure(path, targets, w_net, w_opt, curve):
         b.set_ylabel("achieved w_m [N]")
         b.set_title("Held-out targets (w_m depends on the distance only)")
         b.legend()
-        fig.suptitle("An MLP from target point to posture (3-link arm, six actuators, 0.5 kg load), end point exact by construction", fontsize=11)
+        fig.suptitle(
+            "An MLP from target point to posture (3-link arm, six actuators, 0.5 kg load), end point exact by construction",
+            fontsize=11,
+        )
         figures.save_figure(fig, path)
     print("wrote", path)
 

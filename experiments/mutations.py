@@ -45,8 +45,8 @@ MUTATIONS = {
     ),
     "bias_projected_onto_range": (
         "jaxime/core/_maps.py",
-        "b = dyn.bias + la.mv(la.mm(M, j_pinv), (1 - gamma)[..., None] * g - dyn.jdot_qd)",
-        "b = 0.5 * dyn.bias + la.mv(la.mm(M, j_pinv), (1 - gamma)[..., None] * g - dyn.jdot_qd)",
+        "b = (\n        dyn.bias\n        + la.mv(la.mm(M, j_pinv),",
+        "b = (\n        0.5 * dyn.bias\n        + la.mv(la.mm(M, j_pinv),",
         ["tests/test_redundant.py"],
         "half the bias torque of a redundant arm",
     ),

@@ -26,7 +26,9 @@ def main():
     os.makedirs(args.out, exist_ok=True)
 
     cmp = jaxime.figures.search_vs_grid_figure(os.path.join(args.out, "posture_search_vs_grid.png"), quick=args.quick)
-    print(f"{'case':<17} {'objective':<15} {'Mp [kg]':>7} {'search':>13} {'grid best':>13} {'rel. diff':>10} {'search [s]':>10} {'grid [s]':>9} {'speed-up':>8} {'compile [s]':>11}")
+    print(
+        f"{'case':<17} {'objective':<15} {'Mp [kg]':>7} {'search':>13} {'grid best':>13} {'rel. diff':>10} {'search [s]':>10} {'grid [s]':>9} {'speed-up':>8} {'compile [s]':>11}"
+    )
     for r in cmp["cases"]:
         mp = "inf" if r["inv_mass"] == 0 else f"{1 / r['inv_mass']:g}"
         print(

@@ -1,6 +1,6 @@
 """The paper's arms: indices at its postures, and Fig. 3 (torque sets with their inscribed ellipses).
 
-    python experiments/paper_tables.py --out results
+python experiments/paper_tables.py --out results
 """
 
 import argparse
@@ -22,7 +22,9 @@ def main():
     tables = jaxime.figures.paper_tables()
     print(f"{'posture':<20} {'actuation':<32} {'c_omp':>7} {'w_v':>7} {'w_m':>7} {'w_r':>7} {'inradius':>8}")
     for r in tables["experiment"]:
-        print(f"{r['posture']:<20} {r['actuation']:<32} {r['c_omp']:7.4f} {r['w_v']:7.3f} {r['w_m']:7.3f} {r['w_r']:7.3f} {r['inradius']:8.3f}")
+        print(
+            f"{r['posture']:<20} {r['actuation']:<32} {r['c_omp']:7.4f} {r['w_v']:7.3f} {r['w_m']:7.3f} {r['w_r']:7.3f} {r['inradius']:8.3f}"
+        )
 
     # The same numbers from the library's two calls, for one case:
     arm = jaxime.PlanarArm.paper_experiment()

@@ -31,12 +31,16 @@ os.makedirs(args.out, exist_ok=True)
 # The paper's arms and the redundant arm: every case in one table per set-up.
 load = jaxime.sim.verify_load(quick=args.quick)
 for r in load.rows:
-    print(f"load    {r.arm:<16} {r.case:<20} {r.actuation:<30} {r.reading:<9} max rel. error {r.max_rel_error:.1e}  (on the ellipse: {r.max_ellipse_error:.1e})")
+    print(
+        f"load    {r.arm:<16} {r.case:<20} {r.actuation:<30} {r.reading:<9} max rel. error {r.max_rel_error:.1e}  (on the ellipse: {r.max_ellipse_error:.1e})"
+    )
 sensor = jaxime.sim.verify_sensor(quick=args.quick)
 for r in sensor.rows:
     print(f"sensor  {r.arm:<16} {r.posture:<20} {r.actuation:<32} max rel. error {r.max_rel_error:.1e}")
 figures = [jaxime.figures.load_forces_figure(load, os.path.join(args.out, "load_fig5.png"))]
-figures += jaxime.figures.sensor_forces_figures(sensor, args.out) + jaxime.figures.actuator_torques_figures(sensor, args.out)
+figures += jaxime.figures.sensor_forces_figures(sensor, args.out) + jaxime.figures.actuator_torques_figures(
+    sensor, args.out
+)
 print("figures:", *figures)
 
 # Your own arm: a vertical-plane arm with a strong bi-articular actuator, moving, carrying 1.5 kg.

@@ -31,10 +31,8 @@ torque ellipse, and the dynamic reading by solving the arm + load equations per 
 import dataclasses
 import itertools
 
-import numpy as np
-
 import helpers
-
+import numpy as np
 
 # --------------------------------------------------------------------------- arm
 
@@ -668,7 +666,7 @@ def _lp(cost, Qm, b, A, lo, hi):
 
     m = Qm.shape[1]
     a_eq = np.concatenate([-Qm, A], 1)  # A u - Qm x = b
-    bounds = [(None, None)] * m + list(zip(lo, hi))
+    bounds = [(None, None)] * m + list(zip(lo, hi, strict=False))
     return linprog(
         np.concatenate([cost, np.zeros(A.shape[1])]),
         A_eq=a_eq,
@@ -803,14 +801,36 @@ def slice_ellipse(Qm, b, A, lo, hi, weighting="min-norm", c=None):
         sigma = sv / np.sqrt(1 - r2)
         semi = 1 / sigma  # ascending
         shape = np.linalg.inv(K) * (1 - r2)
-        return Ellipse(K / (1 - r2), shape, x0, r2, False, c, sigma, float(np.prod(semi)), float(semi[0]), float(semi[0] / semi[-1]))
+        return Ellipse(
+            K / (1 - r2),
+            shape,
+            x0,
+            r2,
+            False,
+            c,
+            sigma,
+            float(np.prod(semi)),
+            float(semi[0]),
+            float(semi[0] / semi[-1]),
+        )
     if not empty and np.linalg.matrix_rank(W @ Qm) < Qm.shape[1]:
         # A rank-deficient Qm (a singular held posture): a strip, unbounded along Qm's null space.
         lam, vec = np.linalg.eigh(K)
         semi = np.sqrt((1 - r2) / lam[-1])
         inf = np.full((len(x0),) * 2, np.inf)
         m = len(x0)
-        return Ellipse(K / (1 - r2), inf, x0, r2, False, c, np.array([np.sqrt(lam[-1] / (1 - r2))] + [0.0] * (m - 1)), np.inf, semi, 0.0)
+        return Ellipse(
+            K / (1 - r2),
+            inf,
+            x0,
+            r2,
+            False,
+            c,
+            np.array([np.sqrt(lam[-1] / (1 - r2))] + [0.0] * (m - 1)),
+            np.inf,
+            semi,
+            0.0,
+        )
     return _ellipse(None if empty else np.linalg.inv(K) * (1 - r2), x0, r2, empty, c)
 
 

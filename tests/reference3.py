@@ -119,7 +119,7 @@ def lp_support(Q, b, lo, hi, directions, A=None):
             np.concatenate([-np.asarray(d, float), np.zeros(M)]),
             A_eq=np.concatenate([-Q, A], 1),
             b_eq=b,
-            bounds=[(None, None)] * 3 + list(zip(lo, hi)),
+            bounds=[(None, None)] * 3 + list(zip(lo, hi, strict=False)),
             method="highs",
             options={"primal_feasibility_tolerance": 1e-10, "dual_feasibility_tolerance": 1e-10},
         )

@@ -4,14 +4,13 @@ The library's functions are called through ``jax.jit`` (one compilation per shap
 eagerly, each of their primitives compiles on its own for every new shape, ten times slower).
 """
 
+import helpers
+import jax
 import numpy as np
 import pytest
-
-import jax
-
-import helpers
-import jaxime
 import reference as ref
+
+import jaxime
 
 KINDS = ["symmetric", "asymmetric", "one-sided"]
 WEIGHTINGS = ["min-norm", "paper"]
@@ -161,9 +160,7 @@ def test_weightings_agree_for_equal_limits_and_differ_otherwise(rng):
     equal = jaxime.Actuation.create(a, 0.7)
     helpers.assert_close(torque_shape(equal, "paper"), torque_shape(equal, "min-norm"), 1e-12)
     unequal = jaxime.Actuation.create(a, [0.3, 1.0, 2.0, 0.5])
-    diff = np.asarray(torque_shape(unequal, "paper")) - np.asarray(
-        torque_shape(unequal, "min-norm")
-    )
+    diff = np.asarray(torque_shape(unequal, "paper")) - np.asarray(torque_shape(unequal, "min-norm"))
     assert np.max(np.abs(diff)) > 1e-3
 
 

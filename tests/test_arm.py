@@ -3,20 +3,21 @@
 MuJoCo is a pinned dependency of jaxime: a broken install fails here rather than skipping.
 """
 
+import helpers
+import jax
+import jax.numpy as jnp
 import mujoco
 import numpy as np
 import pytest
-
-import jax
-import jax.numpy as jnp
-
-import helpers
-import jaxime
 import reference as ref
+
+import jaxime
 
 # Through jax.jit: one compilation per shape (eagerly, every primitive compiles on its own).
 planar = jaxime.planar
-forward_kinematics, joint_positions, jacobian = (jax.jit(f) for f in (planar.forward_kinematics, planar.joint_positions, planar.jacobian))
+forward_kinematics, joint_positions, jacobian = (
+    jax.jit(f) for f in (planar.forward_kinematics, planar.joint_positions, planar.jacobian)
+)
 jacobian_dot_qd, mass_matrix, coriolis, gravity_torque = (
     jax.jit(f) for f in (planar.jacobian_dot_qd, planar.mass_matrix, planar.coriolis, planar.gravity_torque)
 )

@@ -633,7 +633,7 @@ def test_bench_fails_when_a_workload_fails(capsys, tmp_path, monkeypatch):
     assert code == 1 and err.count("\n") == 1 and "sweep (MemoryError: too big)" in err
     monkeypatch.setattr(jaxime.cli._bench, "SCRIPT", tmp_path / "missing.py")
     code, _, err = cli(capsys, "bench", "--quick")
-    assert code == 2 and "ships with jaxime's source tree" in err
+    assert code == 2 and "missing from this installation" in err
 
 
 def test_bench_runs_the_benchmark_script(capsys, tmp_path):

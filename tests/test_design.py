@@ -1,9 +1,8 @@
 """Actuator design by gradient against a scan of the budget split, and the workspace objective."""
 
+import jax.numpy as jnp
 import numpy as np
 import pytest
-
-import jax.numpy as jnp
 
 import jaxime
 

@@ -10,8 +10,10 @@ promotion: their outputs are shapes and rounded numbers, the same in float32 and
 
 import doctest
 import importlib
+import importlib.util
 import os
 import pathlib
+import pkgutil
 import re
 import subprocess
 import sys
@@ -26,24 +28,13 @@ import jaxime
 ROOT = pathlib.Path(__file__).resolve().parent.parent
 EXAMPLES = ROOT / "docs" / "EXAMPLES.md"
 
-# Modules whose docstring examples are self-contained. jaxime.optim, jaxime.figures and
-# jaxime.cli are not listed yet: their examples use names they do not define.
-DOCTEST_MODULES = (
-    "jaxime._cache",
-    "jaxime.core._actuation",
-    "jaxime.core._dynamics",
-    "jaxime.core._ellipse",
-    "jaxime.core._sweep",
-    "jaxime.models._arm",
-    "jaxime.models._chain",
-    "jaxime.models._robots",
-    "jaxime.models._urdf",
-    "jaxime.planar._arm",
-    "jaxime.planar._closed_form",
-    "jaxime.planar._measures",
-    "jaxime.planar._reach",
-    "jaxime.sim._simulate",
-    "jaxime.sim._zonotope",
+# Every module with examples (``python -m jaxime`` is the one module that would start the CLI).
+DOCTEST_MODULES = tuple(
+    sorted(
+        m.name
+        for m in pkgutil.walk_packages(jaxime.__path__, "jaxime.")
+        if m.name != "jaxime.__main__" and ">>>" in importlib.util.find_spec(m.name).loader.get_source(m.name)
+    )
 )
 
 

@@ -272,9 +272,11 @@ def test_figs_10_and_11_plot_the_commands_that_maximise_each_directions_force(tm
     # Figs. 12-14 from the same cases: each panel's polygon is the reference's (held end point, at rest).
     paths = figures.sensor_forces_figures(jaxime.sim.SensorCheck((), cases, 0.0), str(tmp_path))
     assert sorted(os.path.basename(p) for p in paths) == ["sensor_fig12.png", "sensor_fig13.png", "sensor_fig14.png"]
-    for (pname, q), name in zip(postures.items(), ("sensor_fig12.png", "sensor_fig13.png", "sensor_fig14.png")):
+    for (pname, q), name in zip(
+        postures.items(), ("sensor_fig12.png", "sensor_fig13.png", "sensor_fig14.png"), strict=False
+    ):
         panels = [ax for ax in captured[name].axes if ax.lines]
-        for ax, act in zip(panels, sets.values()):
+        for ax, act in zip(panels, sets.values(), strict=False):
             A, lo, hi = (np.asarray(x, float) for x in (act.alignment, act.lower, act.upper))
             want = ref.force_polytope(ref.dynamics(e, np.asarray(q)), A, lo, hi, 0.0)[0]
             drawn = ax.lines[0].get_xydata()[:-1]
@@ -435,7 +437,7 @@ def test_panda_polytope_figure_numbers_agree_with_the_slabs_of_j_and_gravity(tmp
     data = json.loads((tmp_path / "spatial_panda_polytopes.json").read_text())
     assert (tmp_path / "spatial_panda_polytopes.png").stat().st_size > 0 and set(data) == set(figures._spatial.POSTURES)
     e = np.asarray(panda.effort)
-    for k, (name, row) in enumerate(data.items()):
+    for k, row in enumerate(data.values()):
         # Recomputed from J and the gravity torque alone: the slabs |J[:, i] . F + g_i| <= e_i.
         dyn = panda.dynamics(jnp.asarray([row["q_rad"]]))
         J, g = np.asarray(dyn.jacobian[0]), np.asarray(dyn.bias[0])

@@ -19,16 +19,15 @@ the empty ellipse is the subject; ``test_redundant.py`` covers the two readings 
 
 import functools
 
-import numpy as np
-import pytest
-
+import helpers
 import jax
 import jax.numpy as jnp
+import numpy as np
+import pytest
+import reference as ref
 from jax.test_util import check_grads
 
-import helpers
 import jaxime
-import reference as ref
 
 # One load per posture of a batch of 4 (the held end point and finite loads together), so
 # that each function compiles once per shape.
@@ -721,7 +720,7 @@ def _index_jacobian(n, m):
         fwd = jax.jacfwd(lambda *x: jnp.stack(indices(*x)), argnums=(0, 2, 3, 4))
 
         def jac(*args):
-            return dict(zip(("q", "lengths", "bounds", "inv_mass"), fwd(*args)))
+            return dict(zip(("q", "lengths", "bounds", "inv_mass"), fwd(*args), strict=False))
 
     return jax.jit(jax.vmap(jac, in_axes=(0, 0, None, None, 0, None, None)))
 

@@ -7,6 +7,8 @@ the optional packages (``jaxime[robots]``: example-robot-data and pin; ``jaxime[
 pycapacity) skip without them; mujoco is a hard dependency and is never skipped.
 """
 
+import importlib
+
 import jax
 import jax.numpy as jnp
 import mujoco
@@ -283,7 +285,7 @@ def test_chain_gravity_task_frame_and_actuation(toy, toy_arm, rng):
     np.testing.assert_allclose(base.gravity, np.broadcast_to([0, 0, -9.81, 0, 0, 0], (4, 6)))
     act = toy_arm.actuation()
     ref = jaxime.Actuation.create(np.eye(4), [40.0, 30.0, 100.0, 8.0])
-    for a, b in zip((act.alignment, act.lower, act.upper), (ref.alignment, ref.lower, ref.upper)):
+    for a, b in zip((act.alignment, act.lower, act.upper), (ref.alignment, ref.lower, ref.upper), strict=False):
         np.testing.assert_array_equal(a, b)
     assert act.names == TOY_PATH_JOINTS and toy_arm.actuation(q).lower.shape == (4, 4)
 
@@ -299,7 +301,7 @@ def test_chain_batches_broadcast_like_single_postures(toy_arm, rng, q_batch, qd_
     flat = jax.tree_util.tree_map(lambda x: x.reshape((-1,) + x.shape[len(shape) - 1 :]), dyn)
     for i in range(len(qb)):
         one = toy_arm.dynamics(qb[i], qdb[i])
-        for a, b in zip(jax.tree_util.tree_leaves(flat), jax.tree_util.tree_leaves(one)):
+        for a, b in zip(jax.tree_util.tree_leaves(flat), jax.tree_util.tree_leaves(one), strict=False):
             np.testing.assert_allclose(a[i], b, rtol=1e-13, atol=1e-13)
 
 
@@ -336,7 +338,7 @@ def test_chain_float32_keeps_its_dtype_and_nan_stays_nan(toy, toy_arm, rng):
     q[1, 0] = np.nan
     d32, d64 = arm32.dynamics(q.astype(np.float32), qd.astype(np.float32)), toy_arm.dynamics(q, qd)
     assert {x.dtype for x in jax.tree_util.tree_leaves(d32)} == {jnp.dtype("float32")}
-    for a, b in zip(jax.tree_util.tree_leaves(d32), jax.tree_util.tree_leaves(d64)):
+    for a, b in zip(jax.tree_util.tree_leaves(d32), jax.tree_util.tree_leaves(d64), strict=False):
         assert rel(a[0], b[0]) < 1e-5
     # A NaN in j1 reaches every entry that depends on it: all of J's position rows, M, h (the first
     # joint's own axis, J's first rotational column, does not depend on any q).
@@ -479,7 +481,7 @@ def pin_model(pin, path, kept, locked=None):
 def pin_configuration(model, q):
     """pinocchio's q: continuous joints (``JointModelRUBZ``) take ``(cos, sin)``."""
     parts = []
-    for joint, x in zip(model.joints[1:], q):
+    for joint, x in zip(model.joints[1:], q, strict=False):
         parts.append([np.cos(x), np.sin(x)] if joint.nq == 2 else [x])
     return np.concatenate(parts)
 
@@ -608,7 +610,7 @@ def test_panda_dynamics_agree_pinocchio_chain_and_mujoco_arm(panda_side_by_side)
 
 
 def test_panda_force_ellipsoid_radii_match_pycapacity(panda_side_by_side):
-    capacity = pytest.importorskip("pycapacity.robot")
+    capacity = importlib.import_module("pycapacity.robot")
     ref = panda_side_by_side
     act = ref["chain"].actuation()
     for b in range(len(ref["q"])):
@@ -627,8 +629,8 @@ def _vertex_sets_agree(ours, theirs, tol):
 
 
 def test_panda_force_polytope_matches_pycapacity(panda_side_by_side):
-    capacity = pytest.importorskip("pycapacity.robot")
-    hull = pytest.importorskip("scipy.spatial").ConvexHull
+    capacity = importlib.import_module("pycapacity.robot")
+    hull = importlib.import_module("scipy.spatial").ConvexHull
     ref = panda_side_by_side
     act = ref["chain"].actuation()
     dyn = jaxime.Dynamics.create(ref["jac"], ref["mass"], ref["gravity"])
@@ -644,8 +646,8 @@ def test_panda_force_polytope_matches_pycapacity(panda_side_by_side):
 
 
 def test_panda_acceleration_polytope_matches_pycapacity(panda_side_by_side):
-    capacity = pytest.importorskip("pycapacity.robot")
-    hull = pytest.importorskip("scipy.spatial").ConvexHull
+    capacity = importlib.import_module("pycapacity.robot")
+    hull = importlib.import_module("scipy.spatial").ConvexHull
     ref = panda_side_by_side
     act = ref["chain"].actuation()
     dyn = jaxime.Dynamics.create(ref["jac"], ref["mass"], ref["gravity"])

@@ -1,5 +1,7 @@
 """MuJoCo models through MJX: the adapter against the planar closed forms and MuJoCo's C engine."""
 
+import importlib
+
 import jax
 import jax.numpy as jnp
 import mujoco
@@ -386,7 +388,7 @@ def test_mujoco_ime_one_call(planar_case):
 def _packaged(name):
     from jaxime.figures._models import packaged_model
 
-    pytest.importorskip({"myoelbow": "myo_sim"}.get(name, "gymnasium"))
+    importlib.import_module({"myoelbow": "myo_sim"}.get(name, "gymnasium"))
     return packaged_model(name)
 
 
@@ -404,7 +406,7 @@ def test_reacher_matches_c_engine_and_pycapacity():
         mujoco.mj_jacBody(m, d, jp, None, body)
         assert_close(dyn.jacobian[k], jp[:2, :2], rtol=1e-12)
     assert_close(act.alignment, np.broadcast_to(200 * np.eye(2), (3, 2, 2)), rtol=0)  # gear 200, |ctrl| <= 1
-    pycapacity = pytest.importorskip("pycapacity.robot")
+    pycapacity = importlib.import_module("pycapacity.robot")
     ime = jaxime.extended_ime_from_dynamics(dyn, act)
     poly = jaxime.force_polytope_from_dynamics(dyn, act)
     from jaxime.figures import polygon_deviation
@@ -444,7 +446,7 @@ def test_myoelbow_matches_c_engine_and_pycapacity():
     a = np.asarray(act.alignment)
     # TRIlong, BIClong, BICshort span both joints; TRIlat, TRImed, BRA only the elbow.
     assert np.all(np.abs(a[:, 0, [0, 3, 4]]) > 1e-3) and np.all(np.abs(a[:, 0, [1, 2, 5]]) < 1e-12)
-    human = pytest.importorskip("pycapacity.human")
+    human = importlib.import_module("pycapacity.human")
     from jaxime.figures import polygon_deviation
 
     # A handle fixed at the wrist, at rest, in the arm's plane (world y and z; its normal is near world x).

@@ -1,10 +1,9 @@
 """Best-posture search against brute-force grids, and the postures it searches over."""
 
-import numpy as np
-import pytest
-
 import jax
 import jax.numpy as jnp
+import numpy as np
+import pytest
 
 import jaxime
 
@@ -226,8 +225,12 @@ def test_float32_search_keeps_its_dtype():
     res = jaxime.optim.optimize_posture(arm, act, "w_m", inv_mass=2.0)
     for name in ("q", "objective", "end_point", "restart_q", "restart_objective"):
         assert getattr(res, name).dtype == jnp.float32, name
-    # The float64 search's optimum (0.443626 N, see the grid test), to float32 accuracy.
-    assert abs(float(res.objective) - 0.4436259) < 1e-5
+    # The float64 search's optimum, to float32 accuracy; and that optimum is at least a dense grid's best.
+    best = jaxime.optim.optimize_posture(*paper_arm(), "w_m", inv_mass=2.0).objective
+    assert abs(float(res.objective) - float(best)) < 1e-5 * float(best)
+    g = np.linspace(-np.pi, np.pi, 81)
+    q = np.stack(np.meshgrid(g, g, indexing="ij"), -1).reshape(-1, 2)
+    assert float(best) >= index_values(*paper_arm(), jnp.asarray(q), "w_m", 2.0, None).max() - 1e-9
 
 
 def test_two_link_at_a_target_takes_the_better_elbow_branch():

@@ -8,15 +8,14 @@ postures are checked against float64 here too (issue 14, item 1), beside the gen
 
 import functools
 
-import numpy as np
-import pytest
-
+import helpers
 import jax
 import jax.numpy as jnp
-
-import helpers
-import jaxime
+import numpy as np
+import pytest
 import reference as ref
+
+import jaxime
 
 KINDS = ["symmetric", "asymmetric", "one-sided"]
 FIELDS = ("w_v", "w_m", "w_r", "sigma", "c_omp")
@@ -387,11 +386,11 @@ def test_float32_agrees_with_float64_near_singular_postures(path, regime):
                 wrong = resolved & np.isfinite(y) & (np.sign(g32[..., i]) != np.sign(g64[..., i]))
                 failures += [
                     f"{label} {name} q={q[k]} inv_mass={loads[j]:.0e}: {g32[k, j, i]:.6g} vs {g64[k, j, i]:.6g}"
-                    for k, j in zip(*np.nonzero(wrong))
+                    for k, j in zip(*np.nonzero(wrong), strict=False)
                 ]
         failures += [
             f"{name} q={q[k]} inv_mass={loads[j]:.0e}: {x[k, j]:.7g} vs {y[k, j]:.7g}"
-            for k, j in zip(*np.nonzero(~exact))
+            for k, j in zip(*np.nonzero(~exact), strict=False)
         ]
     assert not failures, f"{len(failures)} failures, e.g.\n" + "\n".join(failures[:12])
 

@@ -35,15 +35,14 @@ and equally far from both facets of a pair.
 import dataclasses
 import functools
 
-import numpy as np
-import pytest
-
+import helpers
 import jax
 import jax.numpy as jnp
-
-import helpers
-import jaxime
+import numpy as np
+import pytest
 import reference as ref
+
+import jaxime
 
 BATCH = 8
 # Held end points and finite loads, at rest and moving, in one batch: one compilation per shape.
@@ -206,7 +205,7 @@ def test_facets_are_unit_outward_and_are_the_polygons_edges(case):
             assert fin.sum() == 2 * case.m and np.all(
                 np.sum(np.abs(slack) <= 1e-9 * scale, 0) >= 2
             )  # each holds an edge
-        for n_ref, o_ref in zip(want.polygon.normals, want.polygon.offsets):  # each true edge is a facet
+        for n_ref, o_ref in zip(want.polygon.normals, want.polygon.offsets, strict=False):  # each true edge is a facet
             i = int(np.argmax(normals @ n_ref))
             assert normals[i] @ n_ref > 1 - 1e-9, (k, n_ref)
             np.testing.assert_allclose(offsets[i], o_ref, rtol=0, atol=1e-9 * scale)
@@ -231,7 +230,7 @@ def _segment_distance(polygon, x):
     """The distance from ``x`` to the polygon's boundary, edge segment by edge segment."""
     v = polygon.vertices
     d = []
-    for p0, p1 in zip(v, np.roll(v, -1, 0)):
+    for p0, p1 in zip(v, np.roll(v, -1, 0), strict=False):
         t = np.clip((x - p0) @ (p1 - p0) / ((p1 - p0) @ (p1 - p0)), 0, 1)
         d.append(np.linalg.norm(p0 + t * (p1 - p0) - x))
     return min(d)

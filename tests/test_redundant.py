@@ -56,16 +56,16 @@ pycapacity's conventions (read from ``pycapacity/robot.py`` and ``algorithms.py`
 
 import dataclasses
 import functools
-
-import numpy as np
-import pytest
-
-import jax
-import jax.numpy as jnp
+import importlib
 
 import helpers
-import jaxime
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
 import reference as ref
+
+import jaxime
 
 READINGS = ("min-norm", "dynamic")
 BATCH = 8
@@ -255,7 +255,7 @@ def check_polytope(poly, want, label):
     fin = np.isfinite(offsets)
     np.testing.assert_allclose(np.linalg.norm(normals[fin], axis=-1), 1.0, rtol=1e-12, err_msg=label)
     assert np.all(own @ normals[fin].T <= offsets[fin] + 1e-9 * scale), label
-    for n_ref, o_ref in zip(want.normals, want.offsets):
+    for n_ref, o_ref in zip(want.normals, want.offsets, strict=False):
         i = int(np.argmax(normals[fin] @ n_ref))
         assert normals[fin][i] @ n_ref > 1 - 1e-9, (label, n_ref)
         np.testing.assert_allclose(offsets[fin][i], o_ref, rtol=0, atol=1e-9 * scale, err_msg=label)
@@ -356,7 +356,7 @@ def test_reference_polytope_is_the_set_of_forces_some_command_gives(rng, n, m, b
             if abs(margin) < 1e-7 * poly.scale:
                 continue
             tau = ref.min_norm_torque(arm, q, qd, force, inv_mass)
-            res = linprog(np.zeros(m), A_eq=a, b_eq=tau, bounds=list(zip(lo, hi)), method="highs")
+            res = linprog(np.zeros(m), A_eq=a, b_eq=tau, bounds=list(zip(lo, hi, strict=False)), method="highs")
             assert (res.status == 0) == (margin > 0)
 
 
@@ -735,7 +735,7 @@ def test_pycapacity_force_polytope_with_the_bias_torque_is_the_min_norm_polytope
     """Held end point: ``robot.force_polytope(J, hi, lo, t_bias=b)`` with ``b = C + G - M J^+ Jd qd``
     (``G`` at rest, the issue's three postures and five more) is the library's min-norm polytope;
     moving, the same ``b`` as ``t_bias``."""
-    robot = pytest.importorskip("pycapacity.robot")
+    robot = importlib.import_module("pycapacity.robot")
     params, a, lo, hi, q, qd = _vertical_inputs()
     moving = MOVING & (np.arange(BATCH) >= 3)  # the issue's postures at rest, some others moving
     qd = qd + np.random.default_rng(22).normal(size=qd.shape) * moving[:, None]
@@ -764,7 +764,7 @@ def test_pycapacity_force_polytope_with_the_bias_torque_is_the_min_norm_polytope
 def test_pycapacity_acceleration_polytope_is_the_dynamic_reading_at_zero_mass():
     """``robot.acceleration_polytope(J, M, hi, lo, t_bias=C + G)`` shifted by ``Jd qd`` (which
     pycapacity leaves out) is the library's dynamic acceleration polytope at ``mass = 0``."""
-    robot = pytest.importorskip("pycapacity.robot")
+    robot = importlib.import_module("pycapacity.robot")
     params, a, lo, hi, q, qd = _vertical_inputs()
     qd = qd + np.random.default_rng(23).normal(size=qd.shape) * MOVING[:, None]
     arm = ref.Arm(**params)

@@ -8,11 +8,10 @@
 - Dtypes: complex numbers, integer dtypes and float16/bfloat16 are refused by name.
 """
 
-import numpy as np
-import pytest
-
 import jax
 import jax.numpy as jnp
+import numpy as np
+import pytest
 
 import jaxime
 

@@ -2,10 +2,9 @@
 
 import re
 
+import jax.numpy as jnp
 import numpy as np
 import pytest
-
-import jax.numpy as jnp
 
 import jaxime
 

@@ -206,7 +206,7 @@ def _check_bounds(args, m):
             )
         lower = parse_floats("--lower", args.lower, m, low=-TORQUE_MAX, high=TORQUE_MAX, what="bounds [N m]")
         upper = parse_floats("--upper", args.upper, m, low=-TORQUE_MAX, high=TORQUE_MAX, what="bounds [N m]")
-        for i, (lo, hi) in enumerate(zip(lower, upper)):
+        for i, (lo, hi) in enumerate(zip(lower, upper, strict=False)):
             if lo > hi:
                 raise CommandError(
                     f"--lower, --upper: expected lower <= upper, got {lo:g} > {hi:g} for actuator {i + 1}"
@@ -299,7 +299,7 @@ def planar_header(spec, arm, actuation):
     g = np.asarray(arm.gravity, float)
     act = f"actuation {spec.actuation}" if spec.actuation else "custom actuation"
     lo, hi = np.asarray(actuation.lower, float), np.asarray(actuation.upper, float)
-    bounds = ", ".join(f"+-{h:g}" if lo_ == -h else f"[{lo_:g}, {h:g}]" for lo_, h in zip(lo, hi))
+    bounds = ", ".join(f"+-{h:g}" if lo_ == -h else f"[{lo_:g}, {h:g}]" for lo_, h in zip(lo, hi, strict=False))
     return (
         f"{name} (lengths {lengths} m, gravity {g[0]:g}, {g[1]:g} m/s^2), "
         f"{act} ({len(lo)} actuators, bounds {bounds} N m)"

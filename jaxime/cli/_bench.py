@@ -1,4 +1,5 @@
-"""``jaxime bench``: runs ``experiments/benchmark.py`` of the source tree (the same code, the same flags).
+"""``jaxime bench``: the benchmark of :mod:`._benchmark`, which ships with the package (and which
+``experiments/benchmark.py`` runs from a checkout).
 
 The arguments are checked here first (sizes, workloads, the JSON path, the
 device), so that a wrong one fails at once and by name; a workload that fails
@@ -16,7 +17,7 @@ import tempfile
 
 from ._args import CommandError, check_writable_file, show
 
-SCRIPT = pathlib.Path(__file__).resolve().parent.parent.parent / "experiments" / "benchmark.py"
+SCRIPT = pathlib.Path(__file__).resolve().with_name("_benchmark.py")
 #: The largest size a workload takes (postures, bytes or grid points): beyond it no machine has the memory.
 SIZE_MAX = 1e13
 
@@ -33,10 +34,7 @@ def _script():
 def add_arguments(parser):
     mod = _script()
     if mod is None:
-        raise CommandError(
-            f"the benchmark ships with jaxime's source tree ({SCRIPT} is missing); run it from a checkout: "
-            "python experiments/benchmark.py"
-        )
+        raise CommandError(f"the benchmark module is missing from this installation ({SCRIPT}); reinstall jaxime")
     mod.add_arguments(parser)
     parser.set_defaults(_script=mod)
 

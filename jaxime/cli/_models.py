@@ -216,7 +216,7 @@ def _check_ranges(arm):
     """Refuses an actuator whose input range is not finite (``ctrlrange="-1 nan"``): its forces would be NaN."""
     import numpy as np
 
-    for name, lo, hi in zip(arm.actuators, np.asarray(arm.input_lower), np.asarray(arm.input_upper)):
+    for name, lo, hi in zip(arm.actuators, np.asarray(arm.input_lower), np.asarray(arm.input_upper), strict=False):
         if not (np.isfinite(lo) and np.isfinite(hi)):
             raise CommandError(
                 f"--model: actuator {name!r} has the input range [{lo:g}, {hi:g}]; give it a finite ctrlrange "

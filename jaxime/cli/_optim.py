@@ -92,7 +92,7 @@ def check_optimize(args):
         )
     lo, hi = limits["joint_lower"], limits["joint_upper"]
     if lo is not None and hi is not None:
-        for i, (a, b) in enumerate(zip(lo, hi)):
+        for i, (a, b) in enumerate(zip(lo, hi, strict=False)):
             if not a < b:
                 raise CommandError(
                     f"--joint-lower, --joint-upper: expected lower < upper, got {a:g} >= {b:g} for joint {i + 1}"
@@ -343,7 +343,11 @@ def _print_design(out, actuation, args, arm):
         f"x {region[0]:g}..{region[1]:g} m, y {region[2]:g}..{region[3]:g} m; budget {args.budget:g} N m; "
         f"{args.load.label()}"
     )
-    print("best limits  " + ", ".join(f"{n} {v:.4f}" for n, v in zip(names, np.asarray(out["limits"], float))) + " N m")
+    print(
+        "best limits  "
+        + ", ".join(f"{n} {v:.4f}" for n, v in zip(names, np.asarray(out["limits"], float), strict=False))
+        + " N m"
+    )
     if args.lengths_too:
         print(f"lengths      ({', '.join(f'{v:.4f}' for v in np.asarray(out['lengths'], float))}) m")
     print(

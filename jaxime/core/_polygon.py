@@ -2,9 +2,8 @@
 
 import itertools
 
-import numpy as np
-
 import jax.numpy as jnp
+import numpy as np
 
 from . import _actuation as act_lib
 from . import _linalg as la
@@ -65,7 +64,10 @@ def zonogon_preimage(gens, tz, inv_num, inv_den, qt_num, qt_den, bias, b=None, u
     plus, minus = u_bias + reach_plus, -u_bias + reach_minus
     if b is not None:
         nb = la.sum_last(n * b[..., None, :])
-        by_b = (jnp.where(exists, la.safe_div(h + nc - nb, qtn), jnp.inf), jnp.where(exists, la.safe_div(h - nc + nb, qtn), jnp.inf))
+        by_b = (
+            jnp.where(exists, la.safe_div(h + nc - nb, qtn), jnp.inf),
+            jnp.where(exists, la.safe_div(h - nc + nb, qtn), jnp.inf),
+        )
         pick = jnp.ones(plus.shape[:-1], bool) if use_b is None else use_b
         plus = jnp.where(pick[..., None], by_b[0], plus)
         minus = jnp.where(pick[..., None], by_b[1], minus)

@@ -15,10 +15,9 @@ import functools
 import math
 import zlib
 
-import numpy as np
-
 import jax
 import jax.numpy as jnp
+import numpy as np
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
 from ._pytree import pytree_dataclass, static_field
@@ -54,7 +53,7 @@ def _digits(x, strides, shape, block):
     The leading digit is not reduced, so an offset past the grid stays past it.
     """
     out = []
-    for d, (s, n) in enumerate(zip(strides, shape)):
+    for d, (s, n) in enumerate(zip(strides, shape, strict=False)):
         if s >= block:
             out.append(jnp.zeros_like(x))
         else:
@@ -199,7 +198,7 @@ def _sweep_jit(axes, *, fn, shape, chunk, steps, reductions, mesh):
     axis = mesh.axis_names[0]
     block = chunk * mesh.size
     strides = [math.prod(shape[d + 1 :]) for d in range(ndim)]
-    step_digits = [jnp.int32(0 if s > block else (block // s) % n) for s, n in zip(strides, shape)]
+    step_digits = [jnp.int32(0 if s > block else (block // s) % n) for s, n in zip(strides, shape, strict=False)]
     dtype = jnp.result_type(*axes)
 
     probe = jax.eval_shape(lambda q: _as_dict(fn(q)), jax.ShapeDtypeStruct((chunk, ndim), dtype))
@@ -217,7 +216,7 @@ def _sweep_jit(axes, *, fn, shape, chunk, steps, reductions, mesh):
         def body(_, carry):
             start, state = carry
             digits, past_end = _add_digits(start, off_digits, shape)
-            q = jnp.stack([ax.astype(dtype)[i] for ax, i in zip(axes, digits)], -1)
+            q = jnp.stack([ax.astype(dtype)[i] for ax, i in zip(axes, digits, strict=False)], -1)
             values = _as_dict(fn(q))
             # Scalars per tile, gathered so that every device folds the same (T,) values in the same order.
             tiles = jax.lax.all_gather(_reduce_all(values, ~past_end, reductions, chunk), axis)

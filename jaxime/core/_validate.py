@@ -8,10 +8,9 @@ Without it, traced bad values give NaN-free but meaningless numbers: check
 them at the edge of your own pipeline.
 """
 
-import numpy as np
-
 import jax
 import jax.numpy as jnp
+import numpy as np
 
 
 def is_concrete(x):
@@ -72,9 +71,11 @@ def as_float_array(name, x, dtype=None):
 def check_shape(name, x, expected):
     """``expected`` is a tuple of ints and ``None`` (any size)."""
     shape = jnp.shape(x)
-    ok = len(shape) == len(expected) and all(e is None or e == s for s, e in zip(shape, expected))
+    ok = len(shape) == len(expected) and all(e is None or e == s for s, e in zip(shape, expected, strict=False))
     if not ok:
-        want = "(" + ", ".join("n" if e is None else str(e) for e in expected) + ("," if len(expected) == 1 else "") + ")"
+        want = (
+            "(" + ", ".join("n" if e is None else str(e) for e in expected) + ("," if len(expected) == 1 else "") + ")"
+        )
         raise ValueError(f"{name}: expected shape {want}, got {tuple(shape)}")
 
 
@@ -92,7 +93,13 @@ def _check_values(name, x, ok, message, check):
 
 
 def check_finite(name, x, check=False):
-    _check_values(name, x, lambda a: np.isfinite(a) if isinstance(a, np.ndarray) else jnp.isfinite(a), "expected finite values", check)
+    _check_values(
+        name,
+        x,
+        lambda a: np.isfinite(a) if isinstance(a, np.ndarray) else jnp.isfinite(a),
+        "expected finite values",
+        check,
+    )
 
 
 def check_positive(name, x, check=False):

@@ -14,7 +14,14 @@ Not part of the front door: names here may change between minor versions.
 """
 
 from . import _linalg as linalg
-from ._actuation import WEIGHTINGS, check_weighting, generator_scale, half_range, in_units_of_generators, support_offsets
+from ._actuation import (
+    WEIGHTINGS,
+    check_weighting,
+    generator_scale,
+    half_range,
+    in_units_of_generators,
+    support_offsets,
+)
 from ._dynamics import READINGS, check_dynamics, check_reading, held_end_point, load_parameter
 from ._ime import nan_inputs, propagate_nan
 from ._maps import jacobian_singular, singular_cutoff, singular_tolerance, with_load_derivative

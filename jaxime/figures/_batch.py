@@ -43,12 +43,17 @@ def padded_map(fn, batched, fixed=(), *, minimum=2**12, chunk=2**17):
     batched = [np.asarray(a) for a in batched]
     k = batched[0].shape[0]
     if any(a.shape[0] != k for a in batched) or k == 0:
-        raise ValueError(f"batched: expected arrays with one non-empty leading length, got {[a.shape for a in batched]}")
+        raise ValueError(
+            f"batched: expected arrays with one non-empty leading length, got {[a.shape for a in batched]}"
+        )
     size = bucket(k, minimum)
     step = min(size, max(int(chunk), int(minimum)))
     total = -(-size // step) * step
     padded = [np.concatenate([a, np.repeat(a[:1], total - k, 0)]) if total > k else a for a in batched]
-    parts = [jax.tree_util.tree_map(np.asarray, fn(*fixed, *(jnp.asarray(a[s : s + step]) for a in padded))) for s in range(0, total, step)]
+    parts = [
+        jax.tree_util.tree_map(np.asarray, fn(*fixed, *(jnp.asarray(a[s : s + step]) for a in padded)))
+        for s in range(0, total, step)
+    ]
     return jax.tree_util.tree_map(lambda *xs: np.concatenate(xs)[:k], *parts)
 
 
@@ -112,7 +117,10 @@ def evaluate(arm, actuation, q, inv_mass=0.0, mass=None, *, redundancy="min-norm
     inv_mass, mass = np.asarray(inv_mass, dtype), np.asarray(0.0 if mass is None else mass, dtype)
     batch = np.broadcast_shapes(q.shape[:-1], inv_mass.shape, mass.shape)
     k = int(np.prod(batch))
-    flat = [np.broadcast_to(a, batch + tail).reshape((k,) + tail) for a, tail in ((q, q.shape[-1:]), (inv_mass, ()), (mass, ()))]
+    flat = [
+        np.broadcast_to(a, batch + tail).reshape((k,) + tail)
+        for a, tail in ((q, q.shape[-1:]), (inv_mass, ()), (mass, ()))
+    ]
 
     def fn(arm, act, *xs):
         return _measures_jit(arm, act, *xs, redundancy=redundancy, acceleration=acceleration)

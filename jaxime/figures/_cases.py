@@ -78,11 +78,14 @@ def as_cases(cases, default):
     if isinstance(cases, dict):
         colours = (plot.CONVENTIONAL, plot.BIARTICULAR)
         cases = tuple(
-            v if isinstance(v, Case) else Case(_key(cases, k), k, v, colours[i % 2]) for i, (k, v) in enumerate(cases.items())
+            v if isinstance(v, Case) else Case(_key(cases, k), k, v, colours[i % 2])
+            for i, (k, v) in enumerate(cases.items())
         )
     cases = tuple(cases)
     if len(cases) != 2 or not all(isinstance(c, Case) for c in cases):
-        raise ValueError(f"cases: expected two Case (or {{label: Actuation}} with two entries; the ratio is the second over the first), got {cases!r}")
+        raise ValueError(
+            f"cases: expected two Case (or {{label: Actuation}} with two entries; the ratio is the second over the first), got {cases!r}"
+        )
     if cases[0].key == cases[1].key:
         raise ValueError(f"cases: the two keys must differ, got {cases[0].key!r} twice")
     return cases
@@ -104,14 +107,16 @@ def describe_alignment(actuation):
     """``'A = I, limits 1, 1 N m'`` or ``'A = [[1, 0, 1], [0, 1, 1]], limits 2/3 N m each'``, from the data."""
     a = np.asarray(actuation.alignment, float)
     lo, hi = np.asarray(actuation.lower, float), np.asarray(actuation.upper, float)
-    mat = "I" if a.shape[0] == a.shape[1] and np.array_equal(a, np.eye(a.shape[0])) else (
-        "[" + ", ".join("[" + ", ".join(f"{v:g}" for v in row) + "]" for row in a) + "]"
+    mat = (
+        "I"
+        if a.shape[0] == a.shape[1] and np.array_equal(a, np.eye(a.shape[0]))
+        else ("[" + ", ".join("[" + ", ".join(f"{v:g}" for v in row) + "]" for row in a) + "]")
     )
     if np.allclose(lo, -hi):
         lim = [_fraction(v) for v in hi]
         limits = f"limits {lim[0]} N m each" if len(set(lim)) == 1 and len(lim) > 2 else f"limits {', '.join(lim)} N m"
     else:
-        limits = "bounds " + ", ".join(f"[{a_:g}, {b_:g}]" for a_, b_ in zip(lo, hi)) + " N m"
+        limits = "bounds " + ", ".join(f"[{a_:g}, {b_:g}]" for a_, b_ in zip(lo, hi, strict=False)) + " N m"
     return f"A = {mat}, {limits}"
 
 

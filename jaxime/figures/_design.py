@@ -35,7 +35,14 @@ def design_figure(path, quick=False, budget=2.0, inv_mass=PAPER_INV_MASS):
     t0 = time.perf_counter()
     splits, mean, worst = scan_budget_split(arm, bi, budget, points=points, inv_mass=inv_mass, resolution=r)
     t_scan = time.perf_counter() - t0
-    out = {"budget": budget, "inv_mass": inv_mass, "region": list(DESIGN_REGION), "points": len(points), "lattice": len(splits), "scan_s": t_scan}
+    out = {
+        "budget": budget,
+        "inv_mass": inv_mass,
+        "region": list(DESIGN_REGION),
+        "points": len(points),
+        "lattice": len(splits),
+        "scan_s": t_scan,
+    }
     designs = {}
     conventional = Actuation.conventional((budget / 2, budget / 2))
     equal = Actuation.biarticular((budget / 3,) * 3)
@@ -65,7 +72,10 @@ def design_figure(path, quick=False, budget=2.0, inv_mass=PAPER_INV_MASS):
         for ax, kind in ((ax_mean, "mean"), (ax_worst, "worst")):
             res, vals, i = designs[kind]
             _draw_simplex(fig, ax, splits, vals, budget, r, res, splits[i], kind)
-        fig.suptitle(f"Actuator design: splitting a {budget:g} N m budget between two mono- and one bi-articular actuator", fontweight="bold")
+        fig.suptitle(
+            f"Actuator design: splitting a {budget:g} N m budget between two mono- and one bi-articular actuator",
+            fontweight="bold",
+        )
         m, w = out["mean"], out["worst"]
         grids.caption(
             fig,
@@ -107,7 +117,9 @@ def _draw_simplex(fig, ax, splits, vals, budget, r, res, lattice_best, kind):
     idx = np.rint(splits[:, :2] / budget * r).astype(int)
     img[idx[:, 1], idx[:, 0]] = vals
     h = budget / r / 2
-    im = plot.heatmap(ax, img, (-h, budget + h, -h, budget + h), vmin=np.nanmin(vals[vals > 0]) if np.any(vals > 0) else None)
+    im = plot.heatmap(
+        ax, img, (-h, budget + h, -h, budget + h), vmin=np.nanmin(vals[vals > 0]) if np.any(vals > 0) else None
+    )
     fig.colorbar(im, ax=ax, shrink=0.85, label=f"{kind} w_m over the region [N]")
     path = np.asarray(res.trace_limits)
     ax.plot(path[:, 0], path[:, 1], "-", color="w", lw=1.2)

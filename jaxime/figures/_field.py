@@ -16,7 +16,9 @@ def _nice(x):
     return max(m * e for m in (1, 2, 5) if m * e <= x)
 
 
-def ellipse_field_figure(path, arm=None, cases=None, inv_mass=PAPER_INV_MASS, xs=(-1.0, -0.5, 0.0, 0.5, 1.0), ys=(0.5, 1.0, 1.5)):
+def ellipse_field_figure(
+    path, arm=None, cases=None, inv_mass=PAPER_INV_MASS, xs=(-1.0, -0.5, 0.0, 0.5, 1.0), ys=(0.5, 1.0, 1.5)
+):
     """Force ellipses (extended IME) and exact polygons drawn at a grid of workspace points.
 
     Args:
@@ -48,7 +50,9 @@ def ellipse_field_figure(path, arm=None, cases=None, inv_mass=PAPER_INV_MASS, xs
         major = np.arctan2(v[..., 1, 1], v[..., 0, 1])  # direction of the long axis, mod pi
         out[c.key] = {"w_m_over_inradius_mean": float(np.mean(wm / rin)), "min_inradius_minus_w_m": float(np.min(rin - wm)),
                       "w_r_mean": float(np.mean(ime.w_r)), "long_axis_deg": np.degrees(major).tolist()}  # fmt: skip
-        arrays.update({f"{c.key}_shape": ime.shape_matrix, f"{c.key}_center": ime.center, f"{c.key}_vertices": poly.vertices})
+        arrays.update(
+            {f"{c.key}_shape": ime.shape_matrix, f"{c.key}_center": ime.center, f"{c.key}_vertices": poly.vertices}
+        )
 
     a, b = (c.key for c in cases)
     turn = np.radians(np.subtract(out[b]["long_axis_deg"], out[a]["long_axis_deg"]))
@@ -59,9 +63,15 @@ def ellipse_field_figure(path, arm=None, cases=None, inv_mass=PAPER_INV_MASS, xs
         fig = plot.figure(12, 6.2)
         axes = fig.subplots(1, 2, sharex=True, sharey=True)
         mid = len(pts) // 2
-        for ax, c in zip(axes, cases):
+        for ax, c in zip(axes, cases, strict=False):
             ime, poly = res[c.key].force, res[c.key].polytope
-            plot.draw_arm(ax, np.asarray(joint_positions(arm, q[mid])), color="0.6", lw=2, label=f"arm at ({pts[mid, 0]:g}, {pts[mid, 1]:g}) m")
+            plot.draw_arm(
+                ax,
+                np.asarray(joint_positions(arm, q[mid])),
+                color="0.6",
+                lw=2,
+                label=f"arm at ({pts[mid, 0]:g}, {pts[mid, 1]:g}) m",
+            )
             for i, p in enumerate(pts):
                 plot.draw_polygon(ax, poly.vertices[i], poly.count[i], scale=scale, at=p, fill=c.colour, color=c.colour, lw=1.0, ls="--",
                                   label="exact force polygon" if i == 0 else None)  # fmt: skip
@@ -79,7 +89,10 @@ def ellipse_field_figure(path, arm=None, cases=None, inv_mass=PAPER_INV_MASS, xs
         axes[0].set_ylabel("y [m]")
         axes[0].set_xlim(min(xs) - 0.6 * spacing, max(xs) + 0.6 * spacing)
         axes[0].set_ylim(-0.15, max(ys) + 0.8 * spacing)
-        fig.suptitle(f"Force ellipses and exact force polygons across the workspace, load Mp = {1 / inv_mass:g} kg", fontweight="bold")
+        fig.suptitle(
+            f"Force ellipses and exact force polygons across the workspace, load Mp = {1 / inv_mass:g} kg",
+            fontweight="bold",
+        )
         grids.caption(
             fig,
             f"Each ellipse and polygon is drawn about the end point that produces it (branch q2 > 0), in force units scaled by "

@@ -86,7 +86,9 @@ def gradient_figure(path, arm=None, actuation=None, inv_mass=PAPER_INV_MASS, n=9
     """
     import matplotlib.colors as mcolors
 
-    note = grids.arm_text(arm) if arm is not None else "Arm: links 0.5, 0.4, 0.3 m (thin rods, 1 kg/m), horizontal plane"
+    note = (
+        grids.arm_text(arm) if arm is not None else "Arm: links 0.5, 0.4, 0.3 m (thin rods, 1 kg/m), horizontal plane"
+    )
     acts = ("actuators: one mono-articular per joint, bi-articular on joints 1-2 and 2-3, one tri-articular, each 0.5 N m"
             if actuation is None else f"{actuation.n_actuators} actuators")  # fmt: skip
     d = gradient_data(arm, actuation, inv_mass, n)
@@ -124,7 +126,10 @@ def gradient_figure(path, arm=None, actuation=None, inv_mass=PAPER_INV_MASS, n=9
             plot.pi_ticks(ax.yaxis)
             ax.set_xlabel(r"$q_2$ [rad]")
         axes[0].set_ylabel(r"$q_3$ [rad]")
-        fig.suptitle(r"Gradient of $w_m$ with respect to posture (jax.grad over the grid), 3-link arm with 6 actuators", fontweight="bold")
+        fig.suptitle(
+            r"Gradient of $w_m$ with respect to posture (jax.grad over the grid), 3-link arm with 6 actuators",
+            fontweight="bold",
+        )
         grids.caption(
             fig,
             f"{note}, at rest, load {1 / inv_mass:g} kg; {acts}. Redundant arm: minimum-norm joint acceleration. q1 = 0: "
@@ -134,6 +139,8 @@ def gradient_figure(path, arm=None, actuation=None, inv_mass=PAPER_INV_MASS, n=9
             "it is largest along thin lines of steep change, such as the flanks of the narrow ridges of high w_m.",
             width=140,
         )
-        files.save_arrays(npz, inv_mass=inv_mass, q2=d.q2, q3=d.q3, w_m=d.w_m, grad=d.grad, w_m_step=d.w_m_step, w_m_q1=d.w_m_q1)
+        files.save_arrays(
+            npz, inv_mass=inv_mass, q2=d.q2, q3=d.q3, w_m=d.w_m, grad=d.grad, w_m_step=d.w_m_step, w_m_q1=d.w_m_q1
+        )
         files.save_figure(fig, png)
     return out

@@ -21,7 +21,9 @@ SIMULATION_ARM = "Paper's simulation arm (Table I: two 1 m thin rods of 1.0 and 
 def cell_centres(lo, hi, n):
     """The centres of ``n`` (even) equal cells over ``[lo, hi]``."""
     if n < 2 or n % 2:
-        raise ValueError(f"n: expected an even number of grid cells (>= 2), got {n}; an even count keeps samples off q = 0")
+        raise ValueError(
+            f"n: expected an even number of grid cells (>= 2), got {n}; an even count keeps samples off q = 0"
+        )
     return lo + (np.arange(n) + 0.5) * (hi - lo) / n
 
 
@@ -55,7 +57,9 @@ def workspace_grid(arm, n):
     x = cell_centres(-reach, reach, n)
     pts = np.stack(np.meshgrid(x, x, indexing="xy"), -1)
     (q_up, ok), (q_down, _) = (reach_point(arm, pts, e) for e in (1, -1))
-    return WorkspaceGrid(x, np.array([-reach, reach, -reach, reach]), np.stack([np.asarray(q_up), np.asarray(q_down)]), ok)
+    return WorkspaceGrid(
+        x, np.array([-reach, reach, -reach, reach]), np.stack([np.asarray(q_up), np.asarray(q_down)]), ok
+    )
 
 
 def workspace_outline(ax, arm):
@@ -89,7 +93,13 @@ def caption(fig, text, width=150, fontsize=10):
 def ratio_stats(ratio):
     """``mean, median, min, max`` of the finite ratios, and the fraction above 1."""
     r = ratio[np.isfinite(ratio)]
-    return {"mean": float(np.mean(r)), "median": float(np.median(r)), "min": float(np.min(r)), "max": float(np.max(r)), "fraction_bi_better": float(np.mean(r > 1))}
+    return {
+        "mean": float(np.mean(r)),
+        "median": float(np.median(r)),
+        "min": float(np.min(r)),
+        "max": float(np.max(r)),
+        "fraction_bi_better": float(np.mean(r > 1)),
+    }
 
 
 def ratio_sentence(stats, name):
@@ -98,7 +108,9 @@ def ratio_sentence(stats, name):
         return f"the bi-articular arm has the larger {name} everywhere"
     if stats["fraction_bi_better"] == 0.0:
         return f"the conventional arm has the larger {name} everywhere"
-    return f"the bi-articular arm has the larger {name} on {100 * stats['fraction_bi_better']:.0f}% (black line: ratio 1)"
+    return (
+        f"the bi-articular arm has the larger {name} on {100 * stats['fraction_bi_better']:.0f}% (black line: ratio 1)"
+    )
 
 
 def ratio_panel(fig, ax, ratio, extent, norm=None, label="ratio bi-articular / conventional"):

@@ -98,12 +98,17 @@ def _over_manifold(arm, actuation, angles, targets):
         def around(key):
             """``K`` angles within one step of the best posture by ``key``, on its loop."""
             i = jnp.argmax(jnp.where(s["ok"], s[key], -jnp.inf), -1)[:, None]
-            return jnp.take_along_axis(s["angle"], i, 1) + fine, jnp.broadcast_to(jnp.take_along_axis(s["loop"], i, 1), (t, k))
+            return jnp.take_along_axis(s["angle"], i, 1) + fine, jnp.broadcast_to(
+                jnp.take_along_axis(s["loop"], i, 1), (t, k)
+            )
 
         (a_mn, l_mn), (a_dy, l_dy) = around("w_m"), around("w_m_dynamic")
         return (jnp.concatenate([a_mn, a_dy], -1), jnp.concatenate([l_mn, l_dy], -1)), s
 
-    first = (jnp.broadcast_to(jnp.concatenate([angles, angles]), (t, 2 * k)), jnp.broadcast_to(jnp.repeat(jnp.arange(2), k), (t, 2 * k)))
+    first = (
+        jnp.broadcast_to(jnp.concatenate([angles, angles]), (t, 2 * k)),
+        jnp.broadcast_to(jnp.repeat(jnp.arange(2), k), (t, 2 * k)),
+    )
     _, s = jax.lax.scan(body, first, None, length=2)
     both = {key: jnp.concatenate([s[key][0], s[key][1]], 1) for key in ("q", "ok", "w_m", "holding", "w_m_dynamic")}
     even = {key: v[0] for key, v in s.items()}
@@ -153,7 +158,9 @@ def holding_maps(arm, actuation, targets, samples=96):
     angles = jnp.asarray(2 * np.pi * np.arange(samples) / samples, dtype)
     per_chunk = max(1, 2**16 // (4 * samples))
     size = 1 << (per_chunk.bit_length() - 1)  # a power of two
-    return padded_map(_over_manifold_jit, [np.asarray(targets, dtype)], (arm, actuation, angles), minimum=min(size, 256), chunk=size)
+    return padded_map(
+        _over_manifold_jit, [np.asarray(targets, dtype)], (arm, actuation, angles), minimum=min(size, 256), chunk=size
+    )
 
 
 def _grid(arm, n):
@@ -185,8 +192,10 @@ def _where_empty(out):
     text = f"Some postures cannot hold the arm (min-norm ellipse empty) at {100 * some:.0f}% of the end points"
     text += "; at none does every posture fail." if every == 0 else f", every posture at {100 * every:.0f}%."
     none = out["fraction_some_posture_polytope_empty"]
-    text += " At every posture some command holds the arm (the polygon is never empty)." if none == 0 else (
-        f" At {100 * none:.0f}% some posture has no command at all that holds the arm (dashed)."
+    text += (
+        " At every posture some command holds the arm (the polygon is never empty)."
+        if none == 0
+        else (f" At {100 * none:.0f}% some posture has no command at all that holds the arm (dashed).")
     )
     return text + " The dynamic reading is never empty."
 
@@ -252,19 +261,45 @@ def holding_figure(path, arm=None, actuation=None, n=64, samples=96):
                                (axes[0, 1], "holding_worst", "(a′) holding r² at the worst posture")):  # fmt: skip
             im = plot.heatmap(ax, maps[key], extent, cmap="cividis", norm=hold_norm)
             ax.set_title(title, fontsize=10.5)
-        fig.colorbar(im, ax=axes[0, :2], shrink=0.9, pad=0.02, label="r² = share of the torque ellipse spent holding the arm [–]")
+        fig.colorbar(
+            im, ax=axes[0, :2], shrink=0.9, pad=0.02, label="r² = share of the torque ellipse spent holding the arm [–]"
+        )
         if np.nanmax(maps["holding_worst"]) > 1 > np.nanmin(maps["holding_worst"]):
             axes[0, 1].contour(x, x, maps["holding_worst"], levels=[1.0], colors="w", linewidths=1.2)
         ax = axes[0, 2]
         frac = np.where(inside, maps["ellipse_empty"], np.nan)
-        im = plot.heatmap(ax, np.where(frac > 0, frac, np.nan), extent, cmap="Reds", vmin=0, vmax=max(0.05, float(np.nanmax(frac))), bad=(0, 0, 0, 0))
-        plot.heatmap(ax, np.where(inside & ~some_empty, 1.0, np.nan), extent, cmap=mcolors.ListedColormap(["#e8f1e4"]).with_extremes(bad=(0, 0, 0, 0)))
+        im = plot.heatmap(
+            ax,
+            np.where(frac > 0, frac, np.nan),
+            extent,
+            cmap="Reds",
+            vmin=0,
+            vmax=max(0.05, float(np.nanmax(frac))),
+            bad=(0, 0, 0, 0),
+        )
+        plot.heatmap(
+            ax,
+            np.where(inside & ~some_empty, 1.0, np.nan),
+            extent,
+            cmap=mcolors.ListedColormap(["#e8f1e4"]).with_extremes(bad=(0, 0, 0, 0)),
+        )
         if np.any(maps["polytope_empty"] > 0):
-            ax.contour(x, x, np.where(inside, maps["polytope_empty"] > 0, 0).astype(float), levels=[0.5], colors="k", linewidths=1.0, linestyles="--")
+            ax.contour(
+                x,
+                x,
+                np.where(inside, maps["polytope_empty"] > 0, 0).astype(float),
+                levels=[0.5],
+                colors="k",
+                linewidths=1.0,
+                linestyles="--",
+            )
         fig.colorbar(im, ax=ax, shrink=0.9, label="share of the self-motion where r² ≥ 1 [–]")
         ax.set_title("(c) min-norm: cannot hold itself (red)\ndynamic reading: never empty", fontsize=10.5)
         top = float(np.nanmax(maps["w_m_dynamic"]))
-        for ax, key, title in ((axes[1, 0], "w_m", "(b) best w_m, min-norm (static)"), (axes[1, 1], "w_m_dynamic", "(b′) best w_m, dynamic reading")):
+        for ax, key, title in (
+            (axes[1, 0], "w_m", "(b) best w_m, min-norm (static)"),
+            (axes[1, 1], "w_m_dynamic", "(b′) best w_m, dynamic reading"),
+        ):
             im = plot.heatmap(ax, maps[key], extent, vmin=0, vmax=top)
             ax.set_title(title, fontsize=10.5)
         fig.colorbar(im, ax=axes[1, :2], shrink=0.9, pad=0.02, label=r"$w_m$ [N]")
@@ -282,13 +317,18 @@ def holding_figure(path, arm=None, actuation=None, n=64, samples=96):
                 ax.plot(*j[-1], "o", color="w", mec="k", ms=4, zorder=5)
         for ax in axes.flat:
             grids.workspace_outline(ax, arm)
-            ax.annotate("", xy=(-0.92, 0.62), xytext=(-0.92, 0.95), arrowprops={"arrowstyle": "-|>", "color": "k", "lw": 1.3})
+            ax.annotate(
+                "", xy=(-0.92, 0.62), xytext=(-0.92, 0.95), arrowprops={"arrowstyle": "-|>", "color": "k", "lw": 1.3}
+            )
             ax.text(-0.86, 0.78, "g", fontsize=11, fontstyle="italic", va="center")
         for ax in axes[-1]:
             ax.set_xlabel("end point x [m]")
         for ax in axes[:, 0]:
             ax.set_ylabel("end point y [m]")
-        fig.suptitle("A redundant arm in a vertical plane holding itself, end point held: what gravity costs, and the two readings", fontweight="bold")
+        fig.suptitle(
+            "A redundant arm in a vertical plane holding itself, end point held: what gravity costs, and the two readings",
+            fontweight="bold",
+        )
         hb, hw, rt = out["holding_at_best_posture"], out["holding_worst_posture"], out["ratio_dynamic_over_min_norm"]
         grids.caption(
             fig,

@@ -89,8 +89,14 @@ def load_sweep_figure(path, arm=None, cases=None, q=PAPER_POSTURE, n=241, drawn=
             o[f"dme_vs_1e-9kg_{k}"] = _rel(getattr(near_dme, k), getattr(dme, k))
             o[f"mfe_vs_1e3kg_{k}"] = _rel(getattr(force, k)[-1], getattr(mfe, k))
             o[f"dme_vs_1e-3kg_{k}"] = _rel(getattr(acc, k)[0], getattr(dme, k))
-            arrays.update({f"{tag}_force_{k}": np.asarray(getattr(force, k)), f"{tag}_acc_{k}": np.asarray(getattr(acc, k)),
-                           f"{tag}_mfe_{k}": np.asarray(getattr(mfe, k)), f"{tag}_dme_{k}": np.asarray(getattr(dme, k))})
+            arrays.update(
+                {
+                    f"{tag}_force_{k}": np.asarray(getattr(force, k)),
+                    f"{tag}_acc_{k}": np.asarray(getattr(acc, k)),
+                    f"{tag}_mfe_{k}": np.asarray(getattr(mfe, k)),
+                    f"{tag}_dme_{k}": np.asarray(getattr(dme, k)),
+                }
+            )
         o["mfe_vs_1e9kg_matrix"] = _rel(near_mfe.matrix, mfe.matrix)
         o["dme_vs_1e-9kg_matrix"] = _rel(near_dme.matrix, dme.matrix)
         o["space_mismatch"] = max(_rel(np.asarray(acc.w_m) * masses, force.w_m), _rel(acc.w_r, force.w_r))
@@ -112,8 +118,19 @@ def load_sweep_figure(path, arm=None, cases=None, q=PAPER_POSTURE, n=241, drawn=
         ax_am, ax_av = top.add_subplot(gs[1, 0], sharex=ax_fm), top.add_subplot(gs[1, 1], sharex=ax_fm)
         ax_r = top.add_subplot(gs[:, 2], sharex=ax_fm)
         for c in cases:
-            force, acc, mfe, dme, colour = res[c.key].force, res[c.key].acceleration, res[c.key].mfe, res[c.key].dme, c.colour
-            for ax, k, space, end in ((ax_fm, "w_m", force, mfe), (ax_fv, "w_v", force, mfe), (ax_am, "w_m", acc, dme), (ax_av, "w_v", acc, dme)):
+            force, acc, mfe, dme, colour = (
+                res[c.key].force,
+                res[c.key].acceleration,
+                res[c.key].mfe,
+                res[c.key].dme,
+                c.colour,
+            )
+            for ax, k, space, end in (
+                (ax_fm, "w_m", force, mfe),
+                (ax_fv, "w_v", force, mfe),
+                (ax_am, "w_m", acc, dme),
+                (ax_av, "w_v", acc, dme),
+            ):
                 ax.loglog(masses, getattr(space, k), color=colour, lw=2, label=c.label)
                 ax.axhline(float(getattr(end, k)), color=colour, ls=":", lw=1.5)
             ax_r.semilogx(masses, force.w_r, color=colour, lw=2, label=c.label)
@@ -138,12 +155,32 @@ def load_sweep_figure(path, arm=None, cases=None, q=PAPER_POSTURE, n=241, drawn=
             ax.grid(True, which="major", alpha=0.3)
         for ax in (ax_am, ax_av, ax_r):
             ax.set_xlabel("load mass Mp [kg]")
-        ax_fm.legend(handles=[*ax_fm.get_lines()[:1], ax_fm.get_lines()[2],
-                              Line2D([], [], color="0.3", ls=":", label="MFE value (Mp = ∞, exact)")], loc="lower right", fontsize=9)
-        ax_am.legend(handles=[Line2D([], [], color="0.3", ls=":", label="DME value (Mp = 0, exact)"),
-                              Line2D([], [], color="0.6", lw=0.8, label="paper's load 0.5 kg")], loc="lower left", fontsize=9)
-        ax_r.legend(handles=[Line2D([], [], color="0.3", ls=":", label="MFE (Mp = ∞)"), Line2D([], [], color="0.3", ls="-.", label="DME (Mp = 0)"),
-                             Line2D([], [], color="0.3", ls="", marker="o", ms=3.5, mfc="white", label="acceleration space")], loc="upper left", fontsize=9)
+        ax_fm.legend(
+            handles=[
+                *ax_fm.get_lines()[:1],
+                ax_fm.get_lines()[2],
+                Line2D([], [], color="0.3", ls=":", label="MFE value (Mp = ∞, exact)"),
+            ],
+            loc="lower right",
+            fontsize=9,
+        )
+        ax_am.legend(
+            handles=[
+                Line2D([], [], color="0.3", ls=":", label="DME value (Mp = 0, exact)"),
+                Line2D([], [], color="0.6", lw=0.8, label="paper's load 0.5 kg"),
+            ],
+            loc="lower left",
+            fontsize=9,
+        )
+        ax_r.legend(
+            handles=[
+                Line2D([], [], color="0.3", ls=":", label="MFE (Mp = ∞)"),
+                Line2D([], [], color="0.3", ls="-.", label="DME (Mp = 0)"),
+                Line2D([], [], color="0.3", ls="", marker="o", ms=3.5, mfc="white", label="acceleration space"),
+            ],
+            loc="upper left",
+            fontsize=9,
+        )
 
         axes = bottom.subplots(1, 4)
         for j, c in enumerate(cases):
@@ -152,12 +189,25 @@ def load_sweep_figure(path, arm=None, cases=None, q=PAPER_POSTURE, n=241, drawn=
             axf, axa = axes[j], axes[2 + j]
             for i, m in enumerate(drawn):
                 lab = "∞" if np.isinf(m) else f"{m:g}"
-                plot.draw_ellipse(axf, f_drawn.center[i], f_drawn.shape_matrix[i], color=mass_colours[i + 1], lw=1.8, label=f"{lab} kg")
+                plot.draw_ellipse(
+                    axf,
+                    f_drawn.center[i],
+                    f_drawn.shape_matrix[i],
+                    color=mass_colours[i + 1],
+                    lw=1.8,
+                    label=f"{lab} kg",
+                )
             plot.draw_polygon(axf, poly.vertices, poly.count, color="k", lw=1, ls="--", label="polygon, ∞ kg")
-            for i, m in enumerate(np.concatenate([[0.0], drawn[np.isfinite(drawn)]])):
+            for m in np.concatenate([[0.0], drawn[np.isfinite(drawn)]]):
                 k = 0 if m == 0 else 1 + int(np.nonzero(drawn == m)[0][0])
-                plot.draw_ellipse(axa, a_drawn.center[k - 1] if m else dme.center, a_drawn.shape_matrix[k - 1] if m else dme.shape_matrix,
-                                  color=mass_colours[k], lw=1.8, label=("0 kg (DME)" if m == 0 else f"{m:g} kg"))
+                plot.draw_ellipse(
+                    axa,
+                    a_drawn.center[k - 1] if m else dme.center,
+                    a_drawn.shape_matrix[k - 1] if m else dme.shape_matrix,
+                    color=mass_colours[k],
+                    lw=1.8,
+                    label=("0 kg (DME)" if m == 0 else f"{m:g} kg"),
+                )
             short = c.key
             axf.set_title(f"(b) force, {short}", fontsize=10.5)
             axa.set_title(f"(c) acceleration, {short}", fontsize=10.5)
@@ -176,10 +226,23 @@ def load_sweep_figure(path, arm=None, cases=None, q=PAPER_POSTURE, n=241, drawn=
                 ax.set_ylim(-lim, lim)
                 ax.set_aspect("equal", adjustable="box")
         handles = [Line2D([], [], color=mass_colours[0], lw=1.8, label="0 kg (DME)")]
-        handles += [Line2D([], [], color=mass_colours[i + 1], lw=1.8, label=("∞ kg (MFE)" if np.isinf(m) else f"{m:g} kg")) for i, m in enumerate(drawn)]
+        handles += [
+            Line2D([], [], color=mass_colours[i + 1], lw=1.8, label=("∞ kg (MFE)" if np.isinf(m) else f"{m:g} kg"))
+            for i, m in enumerate(drawn)
+        ]
         handles.append(Line2D([], [], color="k", lw=1, ls="--", label="exact polygon, ∞ kg"))
-        bottom.legend(handles=handles, loc="outside lower center", ncols=len(handles), title="load mass Mp", fontsize=9.5, frameon=False)
-        fig.suptitle(f"Load sweep at q = ({float(q[0]):.3f}, {float(q[1]):.3f}) rad: from the DME (Mp = 0) to the MFE (Mp = ∞)", fontweight="bold")
+        bottom.legend(
+            handles=handles,
+            loc="outside lower center",
+            ncols=len(handles),
+            title="load mass Mp",
+            fontsize=9.5,
+            frameon=False,
+        )
+        fig.suptitle(
+            f"Load sweep at q = ({float(q[0]):.3f}, {float(q[1]):.3f}) rad: from the DME (Mp = 0) to the MFE (Mp = ∞)",
+            fontweight="bold",
+        )
         oc, ob = out[first], out[second]
         grids.caption(
             fig,

@@ -72,7 +72,10 @@ def joint_space_figure(path, arm=None, cases=None, inv_mass=PAPER_INV_MASS, n=20
             ax.set_xlabel(r"$q_1$ [rad]")
         for ax in axes[:, 0]:
             ax.set_ylabel(r"$q_2$ [rad]")
-        fig.suptitle(f"Indices over joint space, load Mp = {1 / inv_mass:g} kg: conventional vs bi-articular arm", fontweight="bold")
+        fig.suptitle(
+            f"Indices over joint space, load Mp = {1 / inv_mass:g} kg: conventional vs bi-articular arm",
+            fontweight="bold",
+        )
         grids.caption(
             fig,
             f"{note}, at rest; torque budget {budget_text(cases)} for each arm. Every index depends on q2 only and is even in "
@@ -82,7 +85,9 @@ def joint_space_figure(path, arm=None, cases=None, inv_mass=PAPER_INV_MASS, n=20
             f"{out['ratio_w_m']['mean']:.3f}, {out['ratio_w_m']['min']:.3f} to {out['ratio_w_m']['max']:.3f}; of the inradius: "
             f"mean {out['ratio_inradius']['mean']:.3f}; of w_v: {out['ratio_w_v']['mean']:.3f} at every posture.",
         )
-        files.save_arrays(npz, q1=t, q2=t, inv_mass=inv_mass, **{f"{c.key}_{k}": vals[c.key][k] for c in cases for k in KEYS})
+        files.save_arrays(
+            npz, q1=t, q2=t, inv_mass=inv_mass, **{f"{c.key}_{k}": vals[c.key][k] for c in cases for k in KEYS}
+        )
         files.save_figure(fig, png)
     return out
 
@@ -143,6 +148,13 @@ def workspace_figure(path, arm=None, cases=None, inv_mass=PAPER_INV_MASS, n=240)
             f"{out['ratio_inradius']['max']:.2f}.",
             width=140,
         )
-        files.save_arrays(npz, x=x, y=x, reachable=ok, inv_mass=inv_mass, **{f"{c.key}_{k}": vals[c.key][k] for c in cases for k in keys})
+        files.save_arrays(
+            npz,
+            x=x,
+            y=x,
+            reachable=ok,
+            inv_mass=inv_mass,
+            **{f"{c.key}_{k}": vals[c.key][k] for c in cases for k in keys},
+        )
         files.save_figure(fig, png)
     return out

@@ -148,7 +148,7 @@ def maps_figure(path, grid, title, marks, units="N", ratio=None):
     with _plot.style():
         fig = _plot.figure(5.0 * (len(panels) + (ratio is not None)) + 0.3, 4.2)
         axs = fig.subplots(1, len(panels) + (ratio is not None), squeeze=False)[0]
-        for ax, (index, u) in zip(axs, panels):
+        for ax, (index, u) in zip(axs, panels, strict=False):
             draw_map(fig, ax, grid, index, u, marks)
         if ratio is not None:
             ax = axs[-1]

@@ -59,7 +59,9 @@ def torque_sets():
         "bi-articular\nlimits 2/3, 2/3, 2/3 N m": biarticular,
         "big bi-articular\nlimits 0.5, 0.5, 1 N m": Actuation.biarticular((0.5, 0.5, 1.0)),
         "antagonistic muscles (pull only)\n6 muscles, 0 to 0.5 N m each": Actuation.create(
-            [[1.0, -1.0, 0.0, 0.0, 1.0, -1.0], [0.0, 0.0, 1.0, -1.0, 1.0, -1.0]], lower=np.zeros(6), upper=np.full(6, 0.5)
+            [[1.0, -1.0, 0.0, 0.0, 1.0, -1.0], [0.0, 0.0, 1.0, -1.0, 1.0, -1.0]],
+            lower=np.zeros(6),
+            upper=np.full(6, 0.5),
         ),
     }
 
@@ -76,7 +78,7 @@ def torque_sets_figure(path):
     with plot.style():
         fig = plot.figure(13, 3.8)
         axes = fig.subplots(1, len(sets))
-        for ax, (title, act) in zip(axes, sets.items()):
+        for ax, (title, act) in zip(axes, sets.items(), strict=False):
             v = np.asarray(zonotope_vertices(act))
             ell = torque_ellipse(act)
             w, u = np.linalg.eigh(np.asarray(ell.shape_matrix))
@@ -94,5 +96,8 @@ def torque_sets_figure(path):
             ax.set_xlim(-lim, lim)
             ax.set_ylim(-lim, 1.45 * lim)
         axes[0].set_ylabel("joint 2 torque [N m]")
-        fig.suptitle("Joint torques the actuators can produce, and the ellipse the extended IME maps (paper's Fig. 3)", fontsize=11)
+        fig.suptitle(
+            "Joint torques the actuators can produce, and the ellipse the extended IME maps (paper's Fig. 3)",
+            fontsize=11,
+        )
         files.save_figure(fig, path)

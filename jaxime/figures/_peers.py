@@ -106,7 +106,9 @@ def peer_check(peer_fn, dyn, act, ime, poly, picks):
             fin, theirs_fin = _bounded(ours), _bounded(radii)
             # At a singular posture both say the ellipse is unbounded along one axis (as inf, or as a
             # round-off-sized singular value): compare the bounded axes.
-            ell.append(float(np.max(np.abs(radii[fin] - ours[fin]) / ours[fin])) if np.array_equal(fin, theirs_fin) else np.inf)
+            ell.append(
+                float(np.max(np.abs(radii[fin] - ours[fin]) / ours[fin])) if np.array_equal(fin, theirs_fin) else np.inf
+            )
         if pv is not None and poly is not None:
             verts[k] = pv
             pol.append(polygon_deviation(polygon(poly, k), pv))

@@ -122,7 +122,14 @@ def heatmap(ax, values, extent, cmap="viridis", norm=None, vmin=None, vmax=None,
 
     cm = matplotlib.colormaps[cmap].with_extremes(bad=bad) if isinstance(cmap, str) else cmap
     return ax.imshow(
-        np.ma.masked_invalid(values), origin="lower", extent=extent, cmap=cm, norm=norm, vmin=vmin, vmax=vmax, aspect="equal"
+        np.ma.masked_invalid(values),
+        origin="lower",
+        extent=extent,
+        cmap=cm,
+        norm=norm,
+        vmin=vmin,
+        vmax=vmax,
+        aspect="equal",
     )
 
 

@@ -55,12 +55,19 @@ def _step_verify(out, quick):
     paper_load = set(simulation_actuations())
     rows = {"load_on_end_point": {}, "force_sensor": {}}
     for r in load.rows:
-        key = f"{r.case}, {r.actuation}" if r.actuation in paper_load else f"{r.arm}, {r.case}, {r.actuation}, {r.reading}"
+        key = (
+            f"{r.case}, {r.actuation}"
+            if r.actuation in paper_load
+            else f"{r.arm}, {r.case}, {r.actuation}, {r.reading}"
+        )
         rows["load_on_end_point"][key] = r.max_rel_error
     for r in sensor.rows:
         key = f"{r.actuation}, {r.posture}" if r.posture in PAPER_POSTURES else f"{r.arm}, {r.actuation}, {r.posture}"
         rows["force_sensor"][key] = r.max_rel_error
-    files.write_json(os.path.join(out, "verify.json"), {"load": [dataclasses.asdict(r) for r in load.rows], "sensor": [dataclasses.asdict(r) for r in sensor.rows]})
+    files.write_json(
+        os.path.join(out, "verify.json"),
+        {"load": [dataclasses.asdict(r) for r in load.rows], "sensor": [dataclasses.asdict(r) for r in sensor.rows]},
+    )
     by_arm = {}
     for r in (*load.rows, *sensor.rows):
         kind = "load" if hasattr(r, "case") else "sensor"
@@ -201,13 +208,28 @@ def summary(out, numbers, timings, total, quick):
     """The Markdown report: steps and their times, the paper's tables, every step's numbers, every figure."""
     captions = dict(CAPTIONS)
     lines = ["# jaxime: reproduced results", ""]
-    lines.append(f"Made by `jaxime reproduce{' --quick' if quick else ''}` in {total:.0f} s. Every number below is computed by the library; figures are in this folder.")
+    lines.append(
+        f"Made by `jaxime reproduce{' --quick' if quick else ''}` in {total:.0f} s. Every number below is computed by the library; figures are in this folder."
+    )
     lines += ["", "## Steps", "", "| step | time [s] | status |", "|---|---|---|"]
     lines += [f"| {name} | {dt:.1f} | {status} |" for name, dt, status in timings]
     paper = numbers.get("paper")
     if paper:
-        cols = [("posture", "posture"), ("actuation", "actuation"), ("c_omp", "c_omp"), ("w_v", "w_v"), ("w_m [N]", "w_m"), ("w_r", "w_r"), ("inradius [N]", "inradius")]
-        lines += ["", "## The experimental arm (Table IV), end point held (force sensor)", "", _table(paper["experiment"], cols)]
+        cols = [
+            ("posture", "posture"),
+            ("actuation", "actuation"),
+            ("c_omp", "c_omp"),
+            ("w_v", "w_v"),
+            ("w_m [N]", "w_m"),
+            ("w_r", "w_r"),
+            ("inradius [N]", "inradius"),
+        ]
+        lines += [
+            "",
+            "## The experimental arm (Table IV), end point held (force sensor)",
+            "",
+            _table(paper["experiment"], cols),
+        ]
         cols[0] = ("q [rad]", "q")
         rows = [dict(r, q="(" + ", ".join(f"{v:.3f}" for v in r["q"]) + ")") for r in paper["simulation"]]
         lines += ["## The simulation arm (Table I), load 0.5 kg", "", _table(rows, cols)]
@@ -218,7 +240,9 @@ def summary(out, numbers, timings, total, quick):
         rows = _flat({k: v for k, v in values.items() if k != "captions"})
         if rows:
             lines += [f"## Numbers: {step}", "", "| quantity | value |", "|---|---|"]
-            lines += [f"| {k} | {v:.6g} |" if isinstance(v, (float, np.floating)) else f"| {k} | {v} |" for k, v in rows]
+            lines += [
+                f"| {k} | {v:.6g} |" if isinstance(v, (float, np.floating)) else f"| {k} | {v} |" for k, v in rows
+            ]
             lines.append("")
     lines += ["## Figures", ""]
     for name in files.visible_files(out, ".png"):

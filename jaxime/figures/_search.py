@@ -22,7 +22,14 @@ from . import _grids as grids
 from . import _plot as plot
 
 #: Axis labels of the objectives, by identifier.
-NAMES = {"w_v": "w_v", "w_m": "w_m", "w_r": "w_r", "inradius": "inradius", "force": "force (ellipse)", "polytope_force": "force (polygon)"}
+NAMES = {
+    "w_v": "w_v",
+    "w_m": "w_m",
+    "w_r": "w_r",
+    "inradius": "inradius",
+    "force": "force (ellipse)",
+    "polytope_force": "force (polygon)",
+}
 
 
 def _load_label(inv_mass):
@@ -44,7 +51,11 @@ def search_vs_grid_cases(quick):
     two = [("w_v", None, PAPER_INV_MASS), ("w_m", None, PAPER_INV_MASS), ("w_r", None, PAPER_INV_MASS), ("inradius", None, PAPER_INV_MASS),
            ("force", (1.0, 0.0), PAPER_INV_MASS), ("polytope_force", (1.0, 0.0), PAPER_INV_MASS),
            ("w_m", None, 0.0), ("w_r", None, 0.0), ("inradius", None, 0.0)]  # fmt: skip
-    three = [(o, d, PAPER_INV_MASS) for o, d, _ in two[:6]] + [("w_v", None, 0.0), ("w_m", None, 0.0), ("force", (1.0, 0.0), 0.0)]
+    three = [(o, d, PAPER_INV_MASS) for o, d, _ in two[:6]] + [
+        ("w_v", None, 0.0),
+        ("w_m", None, 0.0),
+        ("force", (1.0, 0.0), 0.0),
+    ]
     if quick:
         # One compilation per objective dominates at this size: two objectives, each at two loads where bounded.
         two = [("force", (1.0, 0.0), PAPER_INV_MASS)]
@@ -67,7 +78,10 @@ def search_vs_grid_figure(path, quick=False):
     arm3, act3 = three_link_arm(), animal_actuation()
     target = np.array([0.6, 0.4])
     rows = []
-    for label, arm, act, cases, n, tgt in (("2-link", arm2, act2, two, n2, None), ("3-link at target", arm3, act3, three, n3, target)):
+    for label, arm, act, cases, n, tgt in (
+        ("2-link", arm2, act2, two, n2, None),
+        ("3-link at target", arm3, act3, three, n3, target),
+    ):
         for objective, d, im in cases:
             t0 = time.perf_counter()
             optimize_posture(arm, act, objective, inv_mass=im, direction=d, target=tgt).objective.block_until_ready()
@@ -79,7 +93,9 @@ def search_vs_grid_figure(path, quick=False):
             warm = 257 if tgt is None else chunk // 2 + 1
             grid_search_posture(arm, act, objective, inv_mass=im, direction=d, target=tgt, resolution=warm, chunk=chunk)
             t0 = time.perf_counter()
-            grid = grid_search_posture(arm, act, objective, inv_mass=im, direction=d, target=tgt, resolution=n, chunk=chunk)
+            grid = grid_search_posture(
+                arm, act, objective, inv_mass=im, direction=d, target=tgt, resolution=n, chunk=chunk
+            )
             t_grid = time.perf_counter() - t0
             f, g = float(res.objective), float(grid.objective)
             rows.append({
@@ -99,7 +115,9 @@ def search_vs_grid_figure(path, quick=False):
         gains = np.array([r["gain"] for r in rows])
         ax_gain.bar(x, gains, color=colours)
         ax_gain.axhline(-1e-3, color="k", ls="--", lw=1)
-        ax_gain.text(x[-1] + 0.4, -1e-3, "  −1e-3 (test tolerance)", va="center", ha="left", fontsize=8.5, clip_on=False)
+        ax_gain.text(
+            x[-1] + 0.4, -1e-3, "  −1e-3 (test tolerance)", va="center", ha="left", fontsize=8.5, clip_on=False
+        )
         ax_gain.set_yscale("symlog", linthresh=1e-8)
         ax_gain.set_ylim(-1e-2, max(1e-1, gains.max() * 3))
         ax_gain.set_ylabel("(search − grid best) / |grid best| [–]")
@@ -107,7 +125,14 @@ def search_vs_grid_figure(path, quick=False):
         two = np.array([r["case"] == "2-link" for r in rows])
         ax_time.scatter(x, [r["grid_s"] for r in rows], marker="s", color="0.3", label="brute-force grid", zorder=3)
         for sel, colour, name in ((two, plot.CONVENTIONAL, "2-link"), (~two, plot.BIARTICULAR, "3-link")):
-            ax_time.scatter(x[sel], [r["search_s"] for r, s_ in zip(rows, sel) if s_], marker="o", color=colour, label=f"gradient search, {name}", zorder=3)
+            ax_time.scatter(
+                x[sel],
+                [r["search_s"] for r, s_ in zip(rows, sel, strict=False) if s_],
+                marker="o",
+                color=colour,
+                label=f"gradient search, {name}",
+                zorder=3,
+            )
         ax_time.set_yscale("log")
         ax_time.set_ylabel("wall time on this CPU, warm [s]")
         ax_time.set_title("Time to the answer (compilation excluded)")
@@ -117,8 +142,19 @@ def search_vs_grid_figure(path, quick=False):
             ax.grid(axis="y", alpha=0.3)
             split = sum(r["case"] == "2-link" for r in rows) - 0.5
             ax.axvline(split, color="0.6", lw=0.8)
-        ax_gain.text(0.02, 0.97, "2-link, free", color=plot.CONVENTIONAL, transform=ax_gain.transAxes, va="top", fontsize=9)
-        ax_gain.text(0.98, 0.97, "3-link, end point fixed", color=plot.BIARTICULAR, transform=ax_gain.transAxes, va="top", ha="right", fontsize=9)
+        ax_gain.text(
+            0.02, 0.97, "2-link, free", color=plot.CONVENTIONAL, transform=ax_gain.transAxes, va="top", fontsize=9
+        )
+        ax_gain.text(
+            0.98,
+            0.97,
+            "3-link, end point fixed",
+            color=plot.BIARTICULAR,
+            transform=ax_gain.transAxes,
+            va="top",
+            ha="right",
+            fontsize=9,
+        )
         _draw_landscape(fig, ax_map, landscape)
         fig.suptitle("Best-posture search by projected Adam vs brute-force grids", fontweight="bold")
         sp = np.array([r["grid_s"] / r["search_s"] for r in rows])
@@ -152,10 +188,18 @@ def _landscape(arm, act, quick):
     n = 121 if quick else 301
     g = np.linspace(-np.pi, np.pi, n)
     q = np.stack(np.meshgrid(g, g, indexing="xy"), -1)  # rows: q2, columns: q1
-    f = np.asarray(posture_objective(arm, act, jnp.asarray(q), "force", inv_mass=PAPER_INV_MASS, direction=jnp.array([1.0, 0.0])))
+    f = np.asarray(
+        posture_objective(arm, act, jnp.asarray(q), "force", inv_mass=PAPER_INV_MASS, direction=jnp.array([1.0, 0.0]))
+    )
     res = optimize_posture(arm, act, "force", inv_mass=PAPER_INV_MASS, direction=(1.0, 0.0))
     i = np.unravel_index(np.argmax(f), f.shape)
-    return {"g": g, "f": f, "restarts": np.asarray(res.restart_q), "best": np.asarray(res.q), "grid_best": (g[i[1]], g[i[0]])}
+    return {
+        "g": g,
+        "f": f,
+        "restarts": np.asarray(res.restart_q),
+        "best": np.asarray(res.q),
+        "grid_best": (g[i[1]], g[i[0]]),
+    }
 
 
 def _draw_landscape(fig, ax, data):
@@ -195,9 +239,15 @@ def best_posture_map_figure(path, quick=False):
     inside = np.hypot(pts[..., 0], pts[..., 1]) < reach
     targets = jnp.asarray(pts[inside])
     out, maps = {}, {}
-    for key, a, objective, d in (("w_m", act, "w_m", None), ("force", act, "force", (1.0, 0.0)), ("w_m_motors", motors, "w_m", None)):
+    for key, a, objective, d in (
+        ("w_m", act, "w_m", None),
+        ("force", act, "force", (1.0, 0.0)),
+        ("w_m_motors", motors, "w_m", None),
+    ):
         t0 = time.perf_counter()
-        res = optimize_posture(arm, a, objective, inv_mass=PAPER_INV_MASS, direction=d, target=targets, restarts=restarts, steps=steps)
+        res = optimize_posture(
+            arm, a, objective, inv_mass=PAPER_INV_MASS, direction=d, target=targets, restarts=restarts, steps=steps
+        )
         res.objective.block_until_ready()
         seconds = time.perf_counter() - t0
         m = np.full((n, n), np.nan)
@@ -208,7 +258,11 @@ def best_posture_map_figure(path, quick=False):
             "converged_fraction": float(np.mean(np.asarray(res.converged))), "reachable_fraction": float(np.mean(np.asarray(res.reachable))),
         }  # fmt: skip
     ratio = maps["w_m"][0] / maps["w_m_motors"][0]
-    out["ratio_w_m"] = {"min": float(np.nanmin(ratio)), "max": float(np.nanmax(ratio)), "mean": float(np.nanmean(ratio))}
+    out["ratio_w_m"] = {
+        "min": float(np.nanmin(ratio)),
+        "max": float(np.nanmax(ratio)),
+        "mean": float(np.nanmean(ratio)),
+    }
     # Indices do not change when the whole arm turns (no gravity), and the grid is symmetric under
     # quarter turns: the best w_m must be too. A search that missed the best posture would show here.
     m = maps["w_m"][0]

@@ -63,23 +63,56 @@ def load_forces_figure(result, path):
     arm = PlanarArm.paper_simulation()
     q = np.asarray(FIG5_POSTURE, float)
     conv = [
-        ("conventional IME ignoring the bi-articular actuator (A = I, limits 2/3 N m)", Actuation.conventional((2 / 3, 2 / 3)), "-"),
-        ("conventional IME with the bi-articular torque on each joint (A = I, limits 4/3 N m)", Actuation.conventional((4 / 3, 4 / 3)), "--"),
+        (
+            "conventional IME ignoring the bi-articular actuator (A = I, limits 2/3 N m)",
+            Actuation.conventional((2 / 3, 2 / 3)),
+            "-",
+        ),
+        (
+            "conventional IME with the bi-articular torque on each joint (A = I, limits 4/3 N m)",
+            Actuation.conventional((4 / 3, 4 / 3)),
+            "--",
+        ),
     ]
     with _plot.style():
         fig = _plot.figure(12.5, 8.2)
         axes = fig.subplots(1, 2)
         allpts = []
-        for ax, d in zip(axes, result.figure):
+        for ax, d in zip(axes, result.figure, strict=False):
             act = actuations[d.actuation]
             multi = has_multi_joint_actuator(act)
             colour = _plot.BIARTICULAR if multi else _plot.CONVENTIONAL
-            _plot.draw_polygon(ax, d.vertices, d.count, fill=colour, color=colour, lw=2, label="exact force polygon (theory)")
-            _plot.draw_ellipse(ax, d.center, d.shape_matrix, color=colour, lw=1.8, ls=(0, (4, 2)), label=("extended IME" if multi else "IME") + " (theory)")
+            _plot.draw_polygon(
+                ax, d.vertices, d.count, fill=colour, color=colour, lw=2, label="exact force polygon (theory)"
+            )
+            _plot.draw_ellipse(
+                ax,
+                d.center,
+                d.shape_matrix,
+                color=colour,
+                lw=1.8,
+                ls=(0, (4, 2)),
+                label=("extended IME" if multi else "IME") + " (theory)",
+            )
             f = np.asarray(d.force)
-            ax.plot(*f[d.of_kind("vertex")].T, "o", ms=7, mfc="none", mec="k", mew=1.3, label="MJX: commands at the bounds' corners (vertices)")
+            ax.plot(
+                *f[d.of_kind("vertex")].T,
+                "o",
+                ms=7,
+                mfc="none",
+                mec="k",
+                mew=1.3,
+                label="MJX: commands at the bounds' corners (vertices)",
+            )
             ax.plot(*f[d.of_kind("edge")].T, ".", ms=6, color="k", label="MJX: commands along the edges")
-            ax.plot(*f[d.of_kind("ellipse")].T, "x", ms=5, color="0.25", mew=1.0, label="MJX: commands on the torque ellipse")
+            ax.plot(
+                *f[d.of_kind("ellipse")].T,
+                "x",
+                ms=5,
+                color="0.25",
+                mew=1.0,
+                label="MJX: commands on the torque ellipse",
+            )
             allpts += [d.vertices[: d.count], _plot.ellipse_points(d.center, d.shape_matrix)]
             if multi:
                 for text, other, ls in conv:
@@ -117,9 +150,26 @@ def _row(result, case):
 def _sensor_panel(ax, case, colour, multi):
     """One set at one posture: its polygon, ellipse (MFE) and the sensor's readings; the points drawn."""
     poly, ime = case.polytope, case.ime
-    _plot.draw_polygon(ax, poly.vertices, poly.count, fill=colour, color=colour, lw=2, label="exact force polygon (theory)")
-    _plot.draw_ellipse(ax, ime.center, ime.shape_matrix, color=colour, lw=1.6, ls=":", label="extended IME (MFE)" if multi else "IME (MFE)")
-    ax.plot(*np.asarray(case.force).T, "+", ms=9, mew=1.4, color="k", label="MJX sensor readings (overlapping at the vertices)")
+    _plot.draw_polygon(
+        ax, poly.vertices, poly.count, fill=colour, color=colour, lw=2, label="exact force polygon (theory)"
+    )
+    _plot.draw_ellipse(
+        ax,
+        ime.center,
+        ime.shape_matrix,
+        color=colour,
+        lw=1.6,
+        ls=":",
+        label="extended IME (MFE)" if multi else "IME (MFE)",
+    )
+    ax.plot(
+        *np.asarray(case.force).T,
+        "+",
+        ms=9,
+        mew=1.4,
+        color="k",
+        label="MJX sensor readings (overlapping at the vertices)",
+    )
     _force_axes(ax)
     return [np.asarray(poly.vertices)[: int(poly.count)], _plot.ellipse_points(ime.center, ime.shape_matrix)]
 
@@ -149,7 +199,7 @@ def sensor_forces_figures(result, folder):
             fig = _plot.figure(14, 6.6)
             axes = np.atleast_1d(fig.subplots(1, len(actuations)))
             allpts = []
-            for ax, aname, colour in zip(axes, actuations, SET_COLOURS):
+            for ax, aname, colour in zip(axes, actuations, SET_COLOURS, strict=False):
                 case = next(c for c in paper if (c.actuation, c.posture) == (aname, pname))
                 allpts += _sensor_panel(ax, case, colour, has_multi_joint_actuator(known[aname]))
                 ax.set_title(f"{aname} N m\nlargest error {np.max(case.rel_error):.1e} (relative)")
@@ -164,7 +214,10 @@ def sensor_forces_figures(result, folder):
             paths.append(path)
         for arm in dict.fromkeys(c.arm for c in others):
             mine = [c for c in others if c.arm == arm]
-            sets, postures = list(dict.fromkeys(c.actuation for c in mine)), list(dict.fromkeys(c.posture for c in mine))
+            sets, postures = (
+                list(dict.fromkeys(c.actuation for c in mine)),
+                list(dict.fromkeys(c.posture for c in mine)),
+            )
             fig = _plot.figure(max(4.3 * len(postures) + 0.4, 10.5), 4.3 * len(sets) + 1.6)
             axes = fig.subplots(len(sets), len(postures), squeeze=False)
             for row, aname in enumerate(sets):
@@ -173,7 +226,10 @@ def sensor_forces_figures(result, folder):
                     case = next(c for c in mine if (c.actuation, c.posture) == (aname, pname))
                     allpts += _sensor_panel(axes[row, col], case, SET_COLOURS[row % len(SET_COLOURS)], True)
                     r = _row(result, case)
-                    axes[row, col].set_title(f"{aname}\n{pname} = {_fmt_q(case.q)}\nlargest error {r.max_rel_error:.1e}, holds {r.max_holding:.1e} N m", fontsize=9.5)
+                    axes[row, col].set_title(
+                        f"{aname}\n{pname} = {_fmt_q(case.q)}\nlargest error {r.max_rel_error:.1e}, holds {r.max_holding:.1e} N m",
+                        fontsize=9.5,
+                    )
                 _limits(axes[row], allpts)
             handles, labels = axes[0, 0].get_legend_handles_labels()
             fig.legend(handles, labels, loc="outside lower center", ncols=3, fontsize=9, frameon=False)
@@ -204,8 +260,11 @@ def actuator_torques_figures(result, folder):
     """
     known = experiment_actuations()
     paper = [c for c in result.cases if _is_paper(c)]
-    actuations, postures = list(dict.fromkeys(c.actuation for c in paper)), list(dict.fromkeys(c.posture for c in paper))
-    colour = dict(zip(actuations, SET_COLOURS))
+    actuations, postures = (
+        list(dict.fromkeys(c.actuation for c in paper)),
+        list(dict.fromkeys(c.posture for c in paper)),
+    )
+    colour = dict(zip(actuations, SET_COLOURS, strict=False))
     groups = (
         ("sensor_fig10.png", "arm with the bi-articular driving mechanism (paper's Fig. 10)", [a for a in actuations if has_multi_joint_actuator(known[a])]),
         ("sensor_fig11.png", "conventional arm (paper's Fig. 11)", [a for a in actuations if not has_multi_joint_actuator(known[a])]),
@@ -241,7 +300,14 @@ def actuator_torques_figures(result, folder):
                 axes[-1, col].set_xlabel(r"$\theta_{msl}$, direction of the force [rad]")
                 axes[-1, col].set_xlim(0, 2 * np.pi)
             handles, labels = axes[0, 0].get_legend_handles_labels()
-            fig.legend(handles[: len(sets)], labels[: len(sets)], loc="outside lower center", ncols=len(sets), fontsize=9.5, frameon=False)
+            fig.legend(
+                handles[: len(sets)],
+                labels[: len(sets)],
+                loc="outside lower center",
+                ncols=len(sets),
+                fontsize=9.5,
+                frameon=False,
+            )
             fig.suptitle(
                 f"Torque of the actuators, {what}: the {k} commands behind Figs. 12-14\n"
                 "each actuator at a bound, the one that maximises the force along θ_msl (the commands MJX runs)"

@@ -46,7 +46,10 @@ def vertical_plane_figure(path, arm=None, cases=None, n=240):
     x, extent, ok = g.x, tuple(g.extent), g.reachable
     raw = {c.key: np.where(ok, evaluate(arm, c.actuation, g.q, 0.0).polytope.zero_margin, np.nan) for c in cases}
     mirror = max(float(np.nanmax(np.abs(v[1] - v[0][:, ::-1])) / np.nanmax(v)) for v in raw.values())
-    maps = {"q2_pos": {k: v[0] for k, v in raw.items()}, "best_branch": {k: np.fmax(v[0], v[1]) for k, v in raw.items()}}
+    maps = {
+        "q2_pos": {k: v[0] for k, v in raw.items()},
+        "best_branch": {k: np.fmax(v[0], v[1]) for k, v in raw.items()},
+    }
     out = {"mirror_symmetry_rel_diff": mirror}
     arrays = {"x": x, "y": x, "reachable": ok}
     first, second = (c.key for c in cases)
@@ -75,21 +78,41 @@ def vertical_plane_figure(path, arm=None, cases=None, n=240):
             conv, bi = vals[first], vals[second]
             for col, c in enumerate(cases):
                 v, ax = vals[c.key], axes[row, col]
-                plot.heatmap(ax, np.where(ok & (v == 0), 1.0, np.nan), extent, cmap=mcolors.ListedColormap([plot.NO_VALUE]).with_extremes(bad=clear))
+                plot.heatmap(
+                    ax,
+                    np.where(ok & (v == 0), 1.0, np.nan),
+                    extent,
+                    cmap=mcolors.ListedColormap([plot.NO_VALUE]).with_extremes(bad=clear),
+                )
                 im = plot.heatmap(ax, np.where(v > 0, v, np.nan), extent, vmin=0, vmax=top, bad=clear)
                 ax.set_title(f"{c.label}, {label}", fontsize=10.5)
             main.colorbar(im, ax=axes[row, :2], shrink=0.9, label="force in every direction about 0 [N]", pad=0.02)
             both = (conv > 0) & (bi > 0)
             ratio = np.where(both, bi / np.where(both, conv, 1), np.nan)
             ax = axes[row, 2]
-            cats = np.select([ok & (conv == 0) & (bi > 0), ok & (conv > 0) & (bi == 0), ok & (conv == 0) & (bi == 0)], [0.0, 1.0, 2.0], np.nan)
-            plot.heatmap(ax, cats, extent, cmap=mcolors.ListedColormap([ONLY_BI, ONLY_CONV, plot.NO_VALUE]).with_extremes(bad=clear), vmin=-0.5, vmax=2.5)
-            grids.ratio_panel(main, ax, np.clip(ratio, 1 / 8, 8), extent, mcolors.LogNorm(1 / 8, 8), label="ratio bi / conv")
+            cats = np.select(
+                [ok & (conv == 0) & (bi > 0), ok & (conv > 0) & (bi == 0), ok & (conv == 0) & (bi == 0)],
+                [0.0, 1.0, 2.0],
+                np.nan,
+            )
+            plot.heatmap(
+                ax,
+                cats,
+                extent,
+                cmap=mcolors.ListedColormap([ONLY_BI, ONLY_CONV, plot.NO_VALUE]).with_extremes(bad=clear),
+                vmin=-0.5,
+                vmax=2.5,
+            )
+            grids.ratio_panel(
+                main, ax, np.clip(ratio, 1 / 8, 8), extent, mcolors.LogNorm(1 / 8, 8), label="ratio bi / conv"
+            )
             grids.contour_one(ax, ratio, x, x)
             ax.set_title(f"ratio bi-articular / conventional, {label}", fontsize=10.5)
         for ax in axes.flat:
             grids.workspace_outline(ax, arm)
-            ax.annotate("", xy=(-1.75, 1.25), xytext=(-1.75, 1.95), arrowprops={"arrowstyle": "-|>", "color": "k", "lw": 1.5})
+            ax.annotate(
+                "", xy=(-1.75, 1.25), xytext=(-1.75, 1.95), arrowprops={"arrowstyle": "-|>", "color": "k", "lw": 1.5}
+            )
             ax.text(-1.65, 1.6, "g", fontsize=12, fontstyle="italic", va="center")
         for ax in axes[-1]:
             ax.set_xlabel("x [m]")
@@ -99,7 +122,9 @@ def vertical_plane_figure(path, arm=None, cases=None, n=240):
                    Patch(color=ONLY_BI, label="only the bi-articular arm holds itself"),
                    Patch(color=ONLY_CONV, label="only the conventional arm holds itself")]  # fmt: skip
         foot.legend(handles=handles, loc="outside upper center", ncols=3, frameon=False)
-        fig.suptitle("Arm in a vertical plane pushing on a fixed object: force available in every direction", fontweight="bold")
+        fig.suptitle(
+            "Arm in a vertical plane pushing on a fixed object: force available in every direction", fontweight="bold"
+        )
         p, bb = out["q2_pos"], out["best_branch"]
         grids.caption(
             foot,

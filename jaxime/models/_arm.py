@@ -247,7 +247,7 @@ class MujocoArm:
         labels = [actuator_label(model, i) for i in range(model.nu)]
         act_ids = choose_actuators(model, held, joint_ids, actuators, jnames)
 
-        kinds, lower, upper = zip(*(actuator_input(model, i, labels[i]) for i in act_ids))
+        kinds, lower, upper = zip(*(actuator_input(model, i, labels[i]) for i in act_ids), strict=False)
         check_unmodelled(model, joint_ids, act_ids, jnames)
 
         rot = task_frame(model, frame, joint_ids, held)

@@ -296,7 +296,9 @@ class ChainArm:
             return q, jnp.zeros_like(q)
         qd = as_float_array("qd", qd, dtype)
         if qd.ndim < 1 or qd.shape[-1] != n:
-            raise ValueError(f"qd: expected shape (..., {n}), the velocities of {', '.join(self.joints)}, got {tuple(qd.shape)}")
+            raise ValueError(
+                f"qd: expected shape (..., {n}), the velocities of {', '.join(self.joints)}, got {tuple(qd.shape)}"
+            )
         try:
             shape = jnp.broadcast_shapes(q.shape, qd.shape)
         except ValueError:
@@ -431,7 +433,9 @@ def _one(arm, q, qd):
     mass, eye = arm.mass, jnp.eye(3, dtype=q.dtype)
     inertia = linalg.mm(linalg.mm(rot, arm.inertia), linalg.mT(rot))  # about the coms, world axes
     first = mass[:, None] * com
-    about_origin = inertia + mass[:, None, None] * (_dot(com, com)[:, None, None] * eye - com[:, :, None] * com[:, None, :])
+    about_origin = inertia + mass[:, None, None] * (
+        _dot(com, com)[:, None, None] * eye - com[:, :, None] * com[:, None, :]
+    )
     m_c, h_c, i_c = _over(above, mass), _over(above, first), _over(above, about_origin)
     f = m_c[:, None] * s_v + _cross(s_w, h_c)
     t = linalg.mv(i_c, s_w) + _cross(h_c, s_v)

@@ -216,7 +216,7 @@ def _plane_frame(model, joint_ids, qpos0):
     n = np.sum(axes, 0)
     n /= np.linalg.norm(n)
     names = object_names(model, mujoco.mjtObj.mjOBJ_JOINT, model.njnt)
-    for j, a in zip(hinges, axes):
+    for j, a in zip(hinges, axes, strict=False):
         ang = np.degrees(np.arccos(np.clip(a @ n, -1, 1)))
         if ang > 20:
             raise ValueError(

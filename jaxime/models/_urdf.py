@@ -610,7 +610,9 @@ def choose_kept(joints, all_joints, by_name, actuated):
     kept = []
     for name in joints:
         if name not in by_name:
-            raise ValueError(f"joints: no joint {name!r} in the URDF; its actuated joints are: {name_listing(actuated)}")
+            raise ValueError(
+                f"joints: no joint {name!r} in the URDF; its actuated joints are: {name_listing(actuated)}"
+            )
         joint = by_name[name]
         if joint.mimic is not None:
             raise ValueError(

@@ -23,10 +23,9 @@ import functools
 import itertools
 import math
 
-import numpy as np
-
 import jax
 import jax.numpy as jnp
+import numpy as np
 import optax
 
 from ..core import Actuation
@@ -73,7 +72,9 @@ def region_points(bounds, resolution):
 
 def _region_postures(arm, points, elbow):
     if arm.n_links != 2:
-        raise ValueError(f"points: a Cartesian region needs a 2-link arm (one posture per point and elbow), got {arm.n_links} links; give postures")
+        raise ValueError(
+            f"points: a Cartesian region needs a 2-link arm (one posture per point and elbow), got {arm.n_links} links; give postures"
+        )
     q, gap = posture_at_target(arm, jnp.zeros(points.shape[:-1] + (0,), points.dtype), points, elbow)
     return q, gap
 
@@ -112,7 +113,9 @@ def _check_design(arm, alignment, budget, points, postures, kind, index):
     dtype = arm.lengths.dtype
     a = as_float_array("alignment", alignment, dtype)
     if a.ndim != 2 or a.shape[0] != arm.n_links:
-        raise ValueError(f"alignment: expected shape ({arm.n_links}, M) for a {arm.n_links}-link arm, got {tuple(a.shape)}")
+        raise ValueError(
+            f"alignment: expected shape ({arm.n_links}, M) for a {arm.n_links}-link arm, got {tuple(a.shape)}"
+        )
     check_finite("alignment", a)
     budget = float(budget)
     if not (budget > 0 and math.isfinite(budget)):
@@ -137,7 +140,23 @@ def _check_design(arm, alignment, budget, points, postures, kind, index):
 
 
 @functools.partial(jax.jit, static_argnames=("index", "steps", "with_lengths", "from_points"))
-def _design(arm, alignment, region, elbow, budget, total_length, inv_mass, lr, lr_len, worst_case, *, index, steps, with_lengths, from_points):
+def _design(
+    arm,
+    alignment,
+    region,
+    elbow,
+    budget,
+    total_length,
+    inv_mass,
+    lr,
+    lr_len,
+    worst_case,
+    *,
+    index,
+    steps,
+    with_lengths,
+    from_points,
+):
     dtype = alignment.dtype
     m = alignment.shape[1]
     n = arm.n_links
@@ -161,7 +180,13 @@ def _design(arm, alignment, region, elbow, budget, total_length, inv_mass, lr, l
     grad = jax.value_and_grad(evaluate, argnums=(0, 1), has_aux=True)
     x0 = jnp.full((m,), budget / m, dtype)
     l0 = arm.lengths
-    w0 = posture_objective(arm.with_lengths(l0) if with_lengths else arm, Actuation(alignment, -x0, x0), _region_postures(arm, region, elbow)[0] if from_points else region, index, inv_mass=inv_mass)
+    w0 = posture_objective(
+        arm.with_lengths(l0) if with_lengths else arm,
+        Actuation(alignment, -x0, x0),
+        _region_postures(arm, region, elbow)[0] if from_points else region,
+        index,
+        inv_mass=inv_mass,
+    )
     t0 = 0.1 * jnp.mean(w0)
     opt_x = optax.adam(optax.cosine_decay_schedule(lr, steps, alpha=1e-3))
     opt_l = optax.adam(optax.cosine_decay_schedule(lr_len, steps, alpha=1e-3))
@@ -178,7 +203,9 @@ def _design(arm, alignment, region, elbow, budget, total_length, inv_mass, lr, l
         bad = jnp.any(jnp.isnan(gx)) | jnp.any(jnp.isnan(gl)) | jnp.isnan(exact)
         nan_step = jnp.where(bad & (nan_step < 0), k, nan_step)
         better = exact > best
-        best, best_mean, best_worst = (jnp.where(better, a, b) for a, b in ((exact, best), (mean, best_mean), (worst, best_worst)))
+        best, best_mean, best_worst = (
+            jnp.where(better, a, b) for a, b in ((exact, best), (mean, best_mean), (worst, best_worst))
+        )
         best_x, best_l = jnp.where(better, x, best_x), jnp.where(better, l, best_l)
         # Adam scales each coordinate: hand it the gradient within the plane sum x = const, else
         # the common part (more of every limit is better) swamps the trade-off and projects away.
@@ -193,7 +220,9 @@ def _design(arm, alignment, region, elbow, budget, total_length, inv_mass, lr, l
 
     ninf = jnp.array(-jnp.inf, dtype)
     init = (x0, l0, opt_x.init(x0), opt_l.init(l0), ninf, x0, l0, ninf, ninf, jnp.array(-1))
-    (_, _, _, _, best, best_x, best_l, best_mean, best_worst, nan_step), (trace, trace_x) = jax.lax.scan(body, init, jnp.arange(steps))
+    (_, _, _, _, best, best_x, best_l, best_mean, best_worst, nan_step), (trace, trace_x) = jax.lax.scan(
+        body, init, jnp.arange(steps)
+    )
     return best_x, best_l, best, best_mean, best_worst, trace, trace_x, nan_step
 
 
@@ -236,10 +265,12 @@ def design_actuation(
       ValueError: bad arguments, a task point out of reach, or a NaN gradient.
 
     Example:
+      >>> from jaxime.optim import design_actuation, region_points
       >>> arm = jaxime.PlanarArm.paper_simulation()
-      >>> pts = jaxime.region_points((0.4, 1.4, 0.2, 1.2), 12)
-      >>> res = jaxime.design_actuation(arm, [[1, 0, 1], [0, 1, 1]], 2.0, points=pts, kind="worst", inv_mass=2.0)
-      >>> res.limits, res.objective
+      >>> pts = region_points((0.4, 1.4, 0.2, 1.2), 12)
+      >>> # compiles for about 20 s: skipped when the examples are tested
+      >>> res = design_actuation(arm, [[1, 0, 1], [0, 1, 1]], 2.0, points=pts, kind="worst", inv_mass=2.0)  # doctest: +SKIP
+      >>> res.limits, res.objective  # doctest: +SKIP
     """
     a, budget, points, postures = _check_design(arm, alignment, budget, points, postures, kind, index)
     if optimize_lengths and points is None:
@@ -251,7 +282,9 @@ def design_actuation(
         far = np.nonzero(np.asarray(gap) > 0)[0]
         if far.size:
             p = np.asarray(points)[far[0]]
-            raise ValueError(f"points: {far.size} task point(s) out of the arm's reach, e.g. ({p[0]:.4g}, {p[1]:.4g}) m; shrink the region")
+            raise ValueError(
+                f"points: {far.size} task point(s) out of the arm's reach, e.g. ({p[0]:.4g}, {p[1]:.4g}) m; shrink the region"
+            )
     region = points if from_points else postures
     steps = int(steps)
     if steps < 1:
@@ -300,7 +333,19 @@ def _scan_chunk(arm, alignment, q, splits, inv_mass, *, index):
     return jax.vmap(one)(splits)
 
 
-def scan_budget_split(arm, alignment, budget=2.0, *, points=None, postures=None, elbow=1.0, index="w_m", inv_mass=0.0, resolution=60, chunk=256):
+def scan_budget_split(
+    arm,
+    alignment,
+    budget=2.0,
+    *,
+    points=None,
+    postures=None,
+    elbow=1.0,
+    index="w_m",
+    inv_mass=0.0,
+    resolution=60,
+    chunk=256,
+):
     """The exact objective on a lattice of budget splits: the brute-force reference for :func:`design_actuation`.
 
     Returns:
@@ -317,6 +362,11 @@ def scan_budget_split(arm, alignment, budget=2.0, *, points=None, postures=None,
     size = min(int(chunk), len(splits))
     pad = (-len(splits)) % size
     padded = np.concatenate([splits, np.repeat(splits[:1], pad, 0)]) if pad else splits
-    out = [np.asarray(_scan_chunk(arm, a, q, jnp.asarray(padded[s : s + size], dtype), jnp.asarray(inv_mass, dtype), index=index)) for s in range(0, len(padded), size)]
+    out = [
+        np.asarray(
+            _scan_chunk(arm, a, q, jnp.asarray(padded[s : s + size], dtype), jnp.asarray(inv_mass, dtype), index=index)
+        )
+        for s in range(0, len(padded), size)
+    ]
     vals = np.concatenate(out)[: len(splits)]
     return splits, vals[:, 0], vals[:, 1]

@@ -325,9 +325,13 @@ def optimize_held_posture(
       ValueError: bad arguments, or an objective or gradient that became NaN (naming the target).
 
     Example:
-      >>> arm = ChainArm.from_urdf(example_robot("panda"), link="panda_hand_tcp", axes="xyz")
-      >>> res = optimize_held_posture(arm, [0.5, 0.0, 0.4])       # the most force in every direction
-      >>> res.q, res.objective, res.gap
+      >>> from jaxime.models import ChainArm, example_robot
+      >>> from jaxime.optim import optimize_held_posture
+      >>> # needs the robots extra, and compiles for about 40 s: skipped when the examples are tested
+      >>> arm = ChainArm.from_urdf(example_robot("panda"), link="panda_hand_tcp", axes="xyz")  # doctest: +SKIP
+      >>> # the most force in every direction: skipped when the examples are tested
+      >>> res = optimize_held_posture(arm, [0.5, 0.0, 0.4])  # doctest: +SKIP
+      >>> res.q, res.objective, res.gap  # doctest: +SKIP
     """
     dtype = arm.effort.dtype
     actuation, d = _check_objective(arm, actuation, objective, direction, dtype)

@@ -50,14 +50,14 @@ import functools
 import itertools
 import math
 
-import numpy as np
-
 import jax
 import jax.numpy as jnp
+import numpy as np
 import optax
 
 from ..core import ellipse_support, polytope_support
-from ..core.internal import as_float_array, check_finite, is_concrete, linalg as la, pytree_dataclass
+from ..core.internal import as_float_array, check_finite, is_concrete, pytree_dataclass
+from ..core.internal import linalg as la
 from ..planar import extended_ime, force_polytope, forward_kinematics, posture_at_target, self_motion_posture
 from ..planar.internal import check_arm, edge_posture, project_to_workspace
 
@@ -153,7 +153,9 @@ def posture_objective(arm, actuation, q, objective="w_m", *, inv_mass=0.0, direc
         batch = jnp.broadcast_shapes(q.shape[:-1], qd_.shape[:-1], im.shape, d.shape[:-1])
         flat = lambda x, tail: jnp.broadcast_to(x, batch + tail).reshape((-1,) + tail)
         n = q.shape[-1]
-        one = lambda q, qd, im, d: posture_objective(arm, actuation, q, objective, inv_mass=im, direction=None if direction is None else d, qd=qd)
+        one = lambda q, qd, im, d: posture_objective(
+            arm, actuation, q, objective, inv_mass=im, direction=None if direction is None else d, qd=qd
+        )
         out = jax.vmap(one)(flat(q, (n,)), flat(qd_, (n,)), flat(im, ()), flat(d, (2,)))
         return out.reshape(batch)
     poly = force_polytope(arm, actuation, q, qd, inv_mass)
@@ -186,12 +188,22 @@ def _group_value(arm, actuation, q, group, which, inv_mass, direction):
 
 def _joint_bounds(arm, joint_lower, joint_upper):
     n, dtype = arm.n_links, arm.lengths.dtype
-    lo = jnp.full((n,), -jnp.pi, dtype) if joint_lower is None else jnp.broadcast_to(as_float_array("joint_lower", joint_lower, dtype), (n,))
-    hi = jnp.full((n,), jnp.pi, dtype) if joint_upper is None else jnp.broadcast_to(as_float_array("joint_upper", joint_upper, dtype), (n,))
+    lo = (
+        jnp.full((n,), -jnp.pi, dtype)
+        if joint_lower is None
+        else jnp.broadcast_to(as_float_array("joint_lower", joint_lower, dtype), (n,))
+    )
+    hi = (
+        jnp.full((n,), jnp.pi, dtype)
+        if joint_upper is None
+        else jnp.broadcast_to(as_float_array("joint_upper", joint_upper, dtype), (n,))
+    )
     check_finite("joint_lower", lo)
     check_finite("joint_upper", hi)
     if np.any(np.asarray(lo) > np.asarray(hi)):
-        raise ValueError(f"joint_lower, joint_upper: expected lower <= upper for every joint, got {np.asarray(lo)} and {np.asarray(hi)}")
+        raise ValueError(
+            f"joint_lower, joint_upper: expected lower <= upper for every joint, got {np.asarray(lo)} and {np.asarray(hi)}"
+        )
     return lo, hi
 
 
@@ -267,7 +279,9 @@ def _forward_value_and_grad(fun):
         f = lambda z: fun(z, b)
         if z.shape[-1] == 0:
             return f(z), jnp.zeros_like(z)
-        value, grads = jax.vmap(lambda e: jax.jvp(f, (z,), (e,)), out_axes=(None, 0))(jnp.eye(z.shape[-1], dtype=z.dtype))
+        value, grads = jax.vmap(lambda e: jax.jvp(f, (z,), (e,)), out_axes=(None, 0))(
+            jnp.eye(z.shape[-1], dtype=z.dtype)
+        )
         return value, grads
 
     return vg
@@ -290,7 +304,26 @@ def _probe_directions(p, dtype):
 
 
 @functools.partial(jax.jit, static_argnames=("group", "steps", "chart"))
-def _search(arm, actuation, z0, branch, target, edge, inv_mass, direction, lower, upper, lr, rtol, delta, which, *, group, steps, chart):
+def _search(
+    arm,
+    actuation,
+    z0,
+    branch,
+    target,
+    edge,
+    inv_mass,
+    direction,
+    lower,
+    upper,
+    lr,
+    rtol,
+    delta,
+    which,
+    *,
+    group,
+    steps,
+    chart,
+):
     n = arm.n_links
     p = z0.shape[-1]
     dtype = z0.dtype
@@ -360,7 +393,15 @@ def _search(arm, actuation, z0, branch, target, edge, inv_mass, direction, lower
         fs = jax.vmap(value)(qs)
         score = jnp.where(jnp.isnan(fs), -jnp.inf, jnp.arcsinh(fs / _median_scale(fs)) - rho * pen_s).reshape(R, S)
         z0 = jnp.take_along_axis(zs.reshape(R, S, p), jnp.argmax(score, 1)[:, None, None], 1)[:, 0]
-        init = (z0, opt.init(z0), jnp.ones((), dtype), jnp.full((R,), -jnp.inf, dtype), z0, jnp.full((R,), -1), jnp.zeros((R, n), dtype))
+        init = (
+            z0,
+            opt.init(z0),
+            jnp.ones((), dtype),
+            jnp.full((R,), -jnp.inf, dtype),
+            z0,
+            jnp.full((R,), -1),
+            jnp.zeros((R, n), dtype),
+        )
         (_, _, _, _, best_z, nan_step, nan_q), _ = jax.lax.scan(body, init, jnp.arange(steps))
         best_z = restore(best_z, branch, 4)
         q, pen = jax.vmap(posture)(best_z, branch)
@@ -451,11 +492,18 @@ def optimize_posture(
         (the message names the step, the restart, the target and the posture).
 
     Example:
+      >>> from jaxime.optim import optimize_posture
       >>> arm, act = jaxime.PlanarArm.paper_simulation(), jaxime.Actuation.biarticular()
-      >>> res = jaxime.optimize_posture(arm, act, "w_m", inv_mass=2.0)   # the paper's 0.5 kg load
-      >>> res.q, res.objective, res.converged
-      >>> grid = jnp.stack(jnp.meshgrid(xs, ys), -1)                     # (ny, nx, 2) targets
-      >>> best = jaxime.optimize_posture(arm3, act3, "w_m", target=grid).objective   # (ny, nx)
+      >>> # compiles for about 20 s: skipped when the examples are tested
+      >>> res = optimize_posture(arm, act, "w_m", inv_mass=2.0)  # doctest: +SKIP
+      >>> res.q, res.objective, res.converged  # doctest: +SKIP
+      >>> arm3, act3 = jaxime.planar.three_link_arm(), jaxime.planar.animal_actuation()
+      >>> xs, ys = jnp.linspace(0.2, 1.0, 5), jnp.linspace(-0.4, 0.4, 5)
+      >>> grid = jnp.stack(jnp.meshgrid(xs, ys), -1)  # (ny, nx, 2) targets
+      >>> # about 30 s: skipped when the examples are tested
+      >>> best = optimize_posture(arm3, act3, "w_m", target=grid).objective  # doctest: +SKIP
+      >>> best.shape  # doctest: +SKIP
+      (5, 5)
     """
     batch, im, d, t = _prepare(arm, actuation, objective, inv_mass, direction, target)
     group, which = _group_of(objective)
@@ -472,7 +520,9 @@ def optimize_posture(
     if samples < 1:
         raise ValueError(f"samples: expected at least 1, got {samples}")
     u = jax.random.uniform(jax.random.PRNGKey(seed), (flat, restarts, samples, p), dtype)
-    lo_z, hi_z = (jnp.full((p,), -jnp.pi, dtype), jnp.full((p,), jnp.pi, dtype)) if chart == "loop" else (lo[:p], hi[:p])
+    lo_z, hi_z = (
+        (jnp.full((p,), -jnp.pi, dtype), jnp.full((p,), jnp.pi, dtype)) if chart == "loop" else (lo[:p], hi[:p])
+    )
     z0 = lo_z + (hi_z - lo_z) * u
     branch = jnp.arange(restarts) % 2
     inside = edge = jnp.zeros((flat,), bool)
@@ -527,7 +577,17 @@ def _grid_chunk(arm, actuation, pts, t, im, d, lo, hi, which, *, group, nf, has_
 
 
 def grid_search_posture(
-    arm, actuation, objective="w_m", *, resolution=201, inv_mass=0.0, direction=None, target=None, joint_lower=None, joint_upper=None, chunk=1 << 16
+    arm,
+    actuation,
+    objective="w_m",
+    *,
+    resolution=201,
+    inv_mass=0.0,
+    direction=None,
+    target=None,
+    joint_lower=None,
+    joint_upper=None,
+    chunk=1 << 16,
 ):
     """The best posture on a regular grid: the brute-force reference for :func:`optimize_posture`.
 
@@ -568,8 +628,18 @@ def grid_search_posture(
     best_q, best_f, any_ok = None, -np.inf, False
     for s in range(0, len(pts), size):
         q, f, ok = _grid_chunk(
-            arm, actuation, jnp.asarray(pts[s : s + size], dtype), tt, im[0], d[0], lo, hi, jnp.asarray(which),
-            group=group, nf=nf, has_target=has_target,
+            arm,
+            actuation,
+            jnp.asarray(pts[s : s + size], dtype),
+            tt,
+            im[0],
+            d[0],
+            lo,
+            hi,
+            jnp.asarray(which),
+            group=group,
+            nf=nf,
+            has_target=has_target,
         )
         any_ok |= bool(ok)
         if best_q is None or float(f) > best_f:
@@ -577,4 +647,6 @@ def grid_search_posture(
     f = jnp.asarray(best_f, dtype)
     end = forward_kinematics(arm, best_q)
     reachable = jnp.asarray(any_ok) & inside
-    return PostureResult(best_q, f, jnp.array(True), reachable, end, tt if has_target else end, best_q[None], f[None], jnp.array([-1]))
+    return PostureResult(
+        best_q, f, jnp.array(True), reachable, end, tt if has_target else end, best_q[None], f[None], jnp.array([-1])
+    )

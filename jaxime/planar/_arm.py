@@ -1,8 +1,7 @@
 """Planar serial arms: kinematics and rigid-body dynamics in closed form."""
 
-import numpy as np
-
 import jax.numpy as jnp
+import numpy as np
 
 from ..core import Dynamics
 from ..core.internal import as_float_array, check_finite, check_positive, check_shape, is_concrete, pytree_dataclass
@@ -246,7 +245,11 @@ def coriolis(arm, q, qd):
     n, m = arm.n_links, arm.masses
     tau = []
     for j in range(n):
-        tau.append(sum(m[..., i] * (com_cols[i][j][0] * com_acc[i][0] + com_cols[i][j][1] * com_acc[i][1]) for i in range(j, n)))
+        tau.append(
+            sum(
+                m[..., i] * (com_cols[i][j][0] * com_acc[i][0] + com_cols[i][j][1] * com_acc[i][1]) for i in range(j, n)
+            )
+        )
     return jnp.stack(tau, -1)
 
 
@@ -257,7 +260,9 @@ def gravity_torque(arm, q):
     n, m, g = arm.n_links, arm.masses, arm.gravity
     tau = []
     for j in range(n):
-        tau.append(-sum(m[..., i] * (com_cols[i][j][0] * g[..., 0] + com_cols[i][j][1] * g[..., 1]) for i in range(j, n)))
+        tau.append(
+            -sum(m[..., i] * (com_cols[i][j][0] * g[..., 0] + com_cols[i][j][1] * g[..., 1]) for i in range(j, n))
+        )
     return jnp.stack(tau, -1) + 0 * q
 
 

@@ -37,7 +37,17 @@ import jax
 import jax.numpy as jnp
 
 from ..core import facet_normals, torque_ellipse
-from ..core.internal import check_weighting, generator_scale, in_units_of_generators, propagate_nan, with_load_derivative, load_parameter, pytree_dataclass, singular_cutoff, support_offsets
+from ..core.internal import (
+    check_weighting,
+    generator_scale,
+    in_units_of_generators,
+    load_parameter,
+    propagate_nan,
+    pytree_dataclass,
+    singular_cutoff,
+    support_offsets,
+    with_load_derivative,
+)
 from ._measures import check_arm, joint_array
 
 
@@ -186,7 +196,11 @@ def _planar2_jit(arm, actuation, q, beta, weighting):
     # length or a torque below stays of order one.
     length = jnp.max(arm.lengths, -1)
     torque = generator_scale(actuation)
-    unit_arm = arm.replace(lengths=arm.lengths / length[..., None], com=arm.com / length[..., None], inertia=arm.inertia / (length**2)[..., None])
+    unit_arm = arm.replace(
+        lengths=arm.lengths / length[..., None],
+        com=arm.com / length[..., None],
+        inertia=arm.inertia / (length**2)[..., None],
+    )
     k = _constants(unit_arm, in_units_of_generators(actuation), weighting)
     q2 = q[..., 1]
 
@@ -200,7 +214,9 @@ def _planar2_jit(arm, actuation, q, beta, weighting):
     active = (beta == 0) & (abs_j > 0)
     # Inactive entries evaluate the finite-load formulas at beta = 1, where they are finite.
     finite = lambda b: values(sg(k), sg(q2), jnp.where(active, b, 1), jnp.zeros_like(b, bool))[0]
-    w_v, w_m, w_r, sigma1, sigma2, inradius = with_load_derivative((w_v, w_m, w_r, sigma1, sigma2, inradius), finite, beta, active)
+    w_v, w_m, w_r, sigma1, sigma2, inradius = with_load_derivative(
+        (w_v, w_m, w_r, sigma1, sigma2, inradius), finite, beta, active
+    )
     f = torque / length  # the unit of force
     w_v, w_m, inradius, sigma1, sigma2 = w_v * f * f, w_m * f, inradius * f, sigma1 / f, sigma2 / f
     batch = w_m.shape
@@ -208,7 +224,11 @@ def _planar2_jit(arm, actuation, q, beta, weighting):
     out = Planar2Indices(w_v, w_m, w_r, jnp.stack([sigma1, sigma2], -1), c_omp, inradius)
     params = jnp.concatenate([arm.lengths, arm.masses, arm.com, arm.inertia], -1)
     bad = jnp.isnan(q2) | jnp.isnan(beta) | jnp.any(jnp.isnan(params), -1)
-    bad = bad | jnp.any(jnp.isnan(actuation.alignment), (-1, -2)) | jnp.any(jnp.isnan(actuation.lower) | jnp.isnan(actuation.upper), -1)
+    bad = (
+        bad
+        | jnp.any(jnp.isnan(actuation.alignment), (-1, -2))
+        | jnp.any(jnp.isnan(actuation.lower) | jnp.isnan(actuation.upper), -1)
+    )
     return propagate_nan(out, bad)
 
 

@@ -2,10 +2,9 @@
 
 import functools
 
-import numpy as np
-
 import jax
 import jax.numpy as jnp
+import numpy as np
 
 from ..core import (
     Actuation,
@@ -118,15 +117,21 @@ def extended_ime(arm, actuation, q, qd=None, inv_mass=0.0, *, weighting="min-nor
       >>> ime.w_m.shape
       (2, 16, 16)
     """
-    return arm_measure("ime", arm, actuation, q, qd, inv_mass, "inv_mass", check, weighting=weighting, redundancy=redundancy)
+    return arm_measure(
+        "ime", arm, actuation, q, qd, inv_mass, "inv_mass", check, weighting=weighting, redundancy=redundancy
+    )
 
 
-def extended_ime_acceleration(arm, actuation, q, qd=None, mass=0.0, *, weighting="min-norm", redundancy="min-norm", check=False):
+def extended_ime_acceleration(
+    arm, actuation, q, qd=None, mass=0.0, *, weighting="min-norm", redundancy="min-norm", check=False
+):
     """The extended IME of a planar arm in acceleration space [m/s^2]; ``mass = 0`` is the DME.
 
     Arguments as :func:`extended_ime`, with the load ``mass`` [kg] (``>= 0``) in place of ``inv_mass``.
     """
-    return arm_measure("ime_acceleration", arm, actuation, q, qd, mass, "mass", check, weighting=weighting, redundancy=redundancy)
+    return arm_measure(
+        "ime_acceleration", arm, actuation, q, qd, mass, "mass", check, weighting=weighting, redundancy=redundancy
+    )
 
 
 def force_polytope(arm, actuation, q, qd=None, inv_mass=0.0, *, redundancy="min-norm", check=False):

@@ -22,7 +22,10 @@ def experiment_actuations():
 
 def simulation_actuations():
     """Section III's two arms with the same torque sum: conventional 1/1 (eq. 29), bi-articular 2/3 each (eq. 28)."""
-    return {"conventional 1/1": Actuation.conventional((1.0, 1.0)), "bi-articular 2/3, 2/3, 2/3": Actuation.biarticular((2 / 3,) * 3)}
+    return {
+        "conventional 1/1": Actuation.conventional((1.0, 1.0)),
+        "bi-articular 2/3, 2/3, 2/3": Actuation.biarticular((2 / 3,) * 3),
+    }
 
 
 def three_link_arm(gravity=(0.0, 0.0)):

@@ -9,8 +9,8 @@
 
 import jax.numpy as jnp
 
-from ..core.internal import linalg as la
 from ..core.internal import as_float_array
+from ..core.internal import linalg as la
 
 
 def safe_atan2(y, x):
@@ -99,7 +99,11 @@ def posture_at_target(arm, q_free, target, elbow=1.0):
     q_b = safe_atan2(s, c)
     q_a = wrap_angle(safe_atan2(dy, dx) - safe_atan2(b * s, a + b * c) - phi)
     batch = jnp.broadcast_shapes(q_free.shape[:-1], q_a.shape)
-    parts = [jnp.broadcast_to(q_free, batch + (n - 2,)), jnp.broadcast_to(q_a, batch)[..., None], jnp.broadcast_to(q_b, batch)[..., None]]
+    parts = [
+        jnp.broadcast_to(q_free, batch + (n - 2,)),
+        jnp.broadcast_to(q_a, batch)[..., None],
+        jnp.broadcast_to(q_b, batch)[..., None],
+    ]
     return jnp.concatenate(parts, -1), jnp.broadcast_to(gap, batch)
 
 
@@ -128,8 +132,12 @@ def self_motion_loops(arm, target):
     c_hi, c_lo = safe_acos(kappa_hi), safe_acos(kappa_lo)
     sign = jnp.array([1.0, -1.0], c_hi.dtype)
     two_arcs = ~free_lo & ~free_hi
-    center = jnp.where(free_lo, 0.0, jnp.where(free_hi, jnp.pi, 0.5 * (c_lo + c_hi)))[..., None] * jnp.where(two_arcs[..., None], sign, 1.0)
-    half = jnp.where(free_lo, c_hi, jnp.where(free_hi, jnp.pi - c_lo, 0.5 * (c_hi - c_lo)))[..., None] * jnp.ones(2, c_hi.dtype)
+    center = jnp.where(free_lo, 0.0, jnp.where(free_hi, jnp.pi, 0.5 * (c_lo + c_hi)))[..., None] * jnp.where(
+        two_arcs[..., None], sign, 1.0
+    )
+    half = jnp.where(free_lo, c_hi, jnp.where(free_hi, jnp.pi - c_lo, 0.5 * (c_hi - c_lo)))[..., None] * jnp.ones(
+        2, c_hi.dtype
+    )
     periodic = jnp.broadcast_to((free_lo & free_hi)[..., None], half.shape)
     return center, half, periodic
 
@@ -195,6 +203,8 @@ def project_to_workspace(arm, target, tol):
     inside = (r >= r_min - tol) & (r <= r_max + tol)
     edge = (r >= r_max - tol) | ((r_min > 0) & (r <= r_min + tol))
     rc = jnp.clip(r, r_min, r_max)
-    unit = jnp.where((r > 0)[..., None], target / jnp.where(r > 0, r, 1)[..., None], jnp.array([1.0, 0.0], target.dtype))
+    unit = jnp.where(
+        (r > 0)[..., None], target / jnp.where(r > 0, r, 1)[..., None], jnp.array([1.0, 0.0], target.dtype)
+    )
     moved = jnp.where(((r < r_min) | (r > r_max))[..., None], unit * rc[..., None], target)
     return moved, inside, edge
