@@ -20,14 +20,14 @@ from ._robots import example_robot as example_robot
 from ._setup import AXES as AXES
 from ._setup import load_model as load_model
 from ._setup import parse_axes as parse_axes
-from ._urdf import UrdfInertial as UrdfInertial
-from ._urdf import UrdfJoint as UrdfJoint
-from ._urdf import is_urdf as is_urdf
 from ._urdf import load_urdf as load_urdf
 from ._urdf import load_urdf_spec as load_urdf_spec
-from ._urdf import read_urdf_inertials as read_urdf_inertials
-from ._urdf import read_urdf_joints as read_urdf_joints
-from ._urdf import read_urdf_links as read_urdf_links
+from ._urdf_read import UrdfInertial as UrdfInertial
+from ._urdf_read import UrdfJoint as UrdfJoint
+from ._urdf_read import is_urdf as is_urdf
+from ._urdf_read import read_urdf_inertials as read_urdf_inertials
+from ._urdf_read import read_urdf_joints as read_urdf_joints
+from ._urdf_read import read_urdf_links as read_urdf_links
 
 __all__ = [
     "AXES",

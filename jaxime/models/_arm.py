@@ -153,13 +153,13 @@ class MujocoArm:
             a joint name that does not fit; a lock position outside a joint's limits.
             Then those of :meth:`from_model`.
         """
-        from . import _urdf
+        from . import _urdf, _urdf_read, _urdf_select
 
         if (site is None) == (body is None):
             raise ValueError("site, body: give exactly one end point, a link of the URDF (as site= or body=)")
         link = str(site if site is not None else body)
-        tree = _urdf.urdf_tree(path)
-        kept = _urdf.path_joints(tree, link, joints)
+        tree = _urdf_read.urdf_tree(path)
+        kept = _urdf_select.path_joints(tree, link, joints)
         model = _urdf.load_urdf(
             tree.path,
             drop_meshes=drop_meshes,

@@ -110,7 +110,7 @@ def load_model(model_or_path, **urdf_options):
         without an effort limit, ...).
       TypeError: ``urdf_options`` for a model that is not a URDF, or an argument of the wrong type.
     """
-    from . import _urdf
+    from . import _urdf, _urdf_read
 
     mujoco = _mujoco()
     if isinstance(model_or_path, mujoco.MjModel):
@@ -121,7 +121,7 @@ def load_model(model_or_path, **urdf_options):
         path = os.fspath(model_or_path)
         if not os.path.isfile(path):
             raise ValueError(f"{'urdf' if path.lower().endswith('.urdf') else 'mjcf'}: no such file: {path}")
-        if _urdf.is_urdf(path):
+        if _urdf_read.is_urdf(path):
             return _urdf.load_urdf(path, **urdf_options)
         if urdf_options:
             raise TypeError(f"load_model: {', '.join(urdf_options)} apply to a URDF, and {path} is not one")

@@ -16,11 +16,11 @@ from ._held import HeldPostureResult as HeldPostureResult
 from ._held import held_objective as held_objective
 from ._held import optimize_held_posture as optimize_held_posture
 from ._held import project_to_target as project_to_target
-from ._posture import OBJECTIVES as OBJECTIVES
 from ._posture import PostureResult as PostureResult
-from ._posture import grid_search_posture as grid_search_posture
 from ._posture import optimize_posture as optimize_posture
-from ._posture import posture_objective as posture_objective
+from ._posture_grid import grid_search_posture as grid_search_posture
+from ._posture_objectives import OBJECTIVES as OBJECTIVES
+from ._posture_objectives import posture_objective as posture_objective
 
 __all__ = [
     "HELD_OBJECTIVES",

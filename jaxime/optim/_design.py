@@ -32,7 +32,8 @@ from ..core import Actuation
 from ..core.internal import as_float_array, check_finite, pytree_dataclass
 from ..planar import posture_at_target
 from ..planar.internal import check_arm
-from ._posture import optax_update, posture_objective
+from ._posture_objectives import posture_objective
+from ._posture_search import optax_update
 
 KINDS = ("mean", "worst")
 INDICES = ("w_v", "w_m", "w_r", "inradius")

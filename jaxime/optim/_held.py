@@ -42,7 +42,7 @@ import optax
 from ..core import force_polytope_from_dynamics, polytope_support
 from ..core.internal import as_float_array, check_finite, pytree_dataclass
 from ..core.internal import linalg as la
-from ._posture import optax_update
+from ._posture_search import optax_update
 
 HELD_OBJECTIVES = ("zero_margin", "inradius", "support")
 _TRACK = 1e-4  # [m] iterates this close to the target count as candidates (polished at the end)
