@@ -4,6 +4,7 @@ Strict dtype promotion is on: the library must not rely on implicit promotion
 (it passes under it; see the report in the commit that added this).
 """
 
+import gc
 import os
 
 import jax
@@ -16,6 +17,18 @@ os.environ["JAXIME_CACHE_DIR"] = "off"
 
 jax.config.update("jax_enable_x64", True)
 jax.config.update("jax_numpy_dtype_promotion", "strict")
+
+
+@pytest.fixture(autouse=True, scope="module")
+def _release_compiled_programs():
+    """Each test module's compiled programs are dropped when it ends.
+
+    Every XLA CPU executable keeps memory mappings of its code; a whole suite's worth in one
+    process reaches Linux's ``vm.max_map_count`` (65530), and XLA then crashes while compiling.
+    """
+    yield
+    jax.clear_caches()
+    gc.collect()
 
 
 @pytest.fixture

@@ -826,9 +826,7 @@ def run(args):
     import jax
 
     jax.config.update("jax_platforms", "cuda" if args.device == "gpu" else "cpu")
-    if args.dtype == "float64":
-        jax.config.update("jax_enable_x64", True)
-    import jax.numpy as jnp
+    import jax.numpy as jnp  # float64 (x64) is switched on by the command line's entry, from --dtype
 
     import jaxime
 
