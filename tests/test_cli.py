@@ -37,6 +37,7 @@ from jaxime.cli import main
 from jaxime.models import MujocoArm
 
 COMMANDS = ("eval", "mjcf", "verify", "optimize", "design", "heatmap", "reproduce", "bench")
+WORKLOADS_ALL = ("bandwidth", "ime2", "ime3", "polytope2", "polytope3", "grad", "mjx", "optimize", "sweep")
 README_EXAMPLE = [
     "eval",
     "--arm",
@@ -651,6 +652,24 @@ def test_bench_runs_the_benchmark_script(capsys, tmp_path):
     assert code == 0, err
     rows = json.loads((tmp_path / "b.json").read_text())["rows"]
     assert {r["workload"] for r in rows} == {"bandwidth"} and all(r["rate"] > 0 for r in rows)
+
+
+@pytest.mark.parametrize("only", ["ime2,polytope2", pytest.param(",".join(WORKLOADS_ALL), marks=pytest.mark.slow)])
+def test_bench_workloads_run_against_the_current_api(capsys, tmp_path, only):
+    """Every row of the named workloads is measured (a renamed library function fails the run)."""
+    import jax
+
+    if jax.devices()[0].platform != "cpu":
+        pytest.skip("in-process, JAX already runs on another platform")
+    before = jax.config.jax_platforms
+    try:
+        code, _, err = cli(capsys, "bench", "--quick", "--only", only, "--repeat", "1", "--json", tmp_path / "b.json")
+    finally:
+        jax.config.update("jax_platforms", before)
+    assert code == 0, err
+    rows = json.loads((tmp_path / "b.json").read_text())["rows"]
+    assert {r["workload"].split("-")[0] for r in rows} == set(only.split(","))
+    assert all(r["rate"] is not None and r["rate"] > 0 for r in rows), [r for r in rows if not r["rate"]]
 
 
 def test_ctrl_c_and_unexpected_failures_are_one_line(capsys, monkeypatch):

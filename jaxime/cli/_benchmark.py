@@ -15,6 +15,7 @@ shared machine compare ratios taken in the same run, not absolute numbers.
 """
 
 import argparse
+import dataclasses
 import json
 import math
 import os
@@ -182,7 +183,9 @@ def _np_constants(arm, act, dtype):
     import jaxime
     from jaxime.planar import _closed_form as _planar2
 
-    k = {name: np.asarray(v, dtype) for name, v in _planar2._constants(arm, act, "min-norm").items() if np.ndim(v) == 0}
+    c = _planar2._constants(arm, act, "min-norm")
+    k = {f.name: np.asarray(getattr(c, f.name), dtype) for f in dataclasses.fields(c)}
+    k = {name: v for name, v in k.items() if v.ndim == 0}
     E = np.asarray(jaxime.torque_ellipse(act).weight, np.float64)
     k["R"] = np.linalg.cholesky(E).T.astype(dtype)  # E = R^T R
     for name in ("lengths", "masses", "com", "inertia"):
@@ -495,12 +498,8 @@ def polytope2(rows, cfg, jnp, jax, jaxime):
         p = jaxime.force_polytope(arm, act, _grid(a1, a2), inv_mass=im)
         return p.vertices, p.inradius
 
-    def special(a1, a2, im):
-        p = jaxime.planar2_polytope(arm, act, _grid(a1, a2), inv_mass=im)
-        return p.vertices, p.inradius
-
-    def special_s(im):
-        p = jaxime.planar2_polytope(arm, act, _scattered(n * n, cfg.dtype), inv_mass=im)
+    def generic_s(im):
+        p = jaxime.force_polytope(arm, act, _scattered(n * n, cfg.dtype), inv_mass=im)
         return p.vertices, p.inradius
 
     def inradius(a1, a2, im):
@@ -522,19 +521,10 @@ def polytope2(rows, cfg, jnp, jax, jaxime):
     _row(
         rows,
         "polytope2",
-        "jaxime planar2_polytope (vertices+r)",
+        "jaxime force_polytope (vertices+r)",
         n * n,
         "postures",
-        _time_jax(special, (ax, ax, b), cfg.repeat),
-        f"{n}x{n} grid",
-    )
-    _row(
-        rows,
-        "polytope2",
-        "jaxime planar2_polytope (vertices+r)",
-        n * n,
-        "postures",
-        _time_jax(special_s, (b,), cfg.repeat),
+        _time_jax(generic_s, (b,), cfg.repeat),
         "distinct postures made on device",
     )
     _row(
