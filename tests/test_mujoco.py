@@ -388,8 +388,31 @@ def test_mujoco_ime_one_call(planar_case):
 def _packaged(name):
     from jaxime.figures._models import packaged_model
 
-    importlib.import_module({"myoelbow": "myo_sim"}.get(name, "gymnasium"))
+    importlib.import_module("myo_sim" if name.startswith("myo") else "gymnasium")
     return packaged_model(name)
+
+
+@pytest.mark.models
+def test_myofinger_3d_force_polytope_is_pycapacitys():
+    """A musculoskeletal model in 3-D: myo-sim's index finger (4 joints, 5 muscles, moment arms that
+    change with posture), fingertip force at rest under gravity and passive forces, the min-norm set
+    ``{F : J^T F + h in A [F_min, F_max]}`` (case (c), N = 4, M = 5) against pycapacity's
+    ``human.force_polytope`` of the same J, moment arms, bounds and bias."""
+    hull = importlib.import_module("scipy.spatial").ConvexHull
+    human = importlib.import_module("pycapacity.human")
+    arm = MujocoArm.from_mjcf(_packaged("myofinger"), site="IFtip", axes="xyz")
+    assert arm.actuators == ("extn", "adabR", "adabL", "mflx", "dflx")
+    q = np.array([[0.0, 0.5, 0.6, 0.4], [0.1, 0.9, 0.8, 0.5], [-0.1, 0.3, 1.0, 0.8]])
+    dyn, act = arm.evaluate(q)
+    poly = jaxime.force_polytope_from_dynamics(dyn, act)
+    for k in range(len(q)):
+        J, A, lo, hi, h = (np.asarray(x[k]) for x in (dyn.jacobian, act.alignment, act.lower, act.upper, dyn.bias))
+        ours = np.asarray(poly.vertices[k])[np.asarray(poly.vertex_mask[k])]
+        theirs = np.asarray(human.force_polytope(J, A, lo, hi, 1e-9, torque_bias=h).vertices, float).T
+        d = np.linalg.norm(ours[:, None] - theirs[None], axis=-1)
+        scale = np.max(np.abs(theirs))
+        assert d.min(1).max() <= 1e-9 * scale and d.min(0).max() <= 1e-9 * scale  # the same vertex set
+        assert hull(ours).volume == pytest.approx(hull(theirs).volume, rel=1e-9)
 
 
 @pytest.mark.models

@@ -18,6 +18,7 @@ from ..core.internal import pytree_dataclass, static_field
 #: Packaged models: name -> (package, path inside it).
 MODELS = {
     "myoelbow": ("myo_sim", "models/legacy/elbow/myoelbow_2dof6muscles.xml"),
+    "myofinger": ("myo_sim", "models/legacy/finger/myofinger_v0.xml"),
     "reacher": ("gymnasium", "envs/mujoco/assets/reacher.xml"),
     "pusher": ("gymnasium", "envs/mujoco/assets/pusher.xml"),
 }
@@ -27,7 +28,7 @@ MYOELBOW_BIARTICULAR = ("TRIlong", "BIClong", "BICshort")
 
 
 def packaged_model(name):
-    """Path of a model shipped in a PyPI package (``myoelbow``, ``reacher``, ``pusher``).
+    """Path of a model shipped in a PyPI package (``myoelbow``, ``myofinger``, ``reacher``, ``pusher``).
 
     Raises:
       ImportError: the package is not installed (``pip install jaxime[models]``).
