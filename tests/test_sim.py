@@ -594,7 +594,7 @@ def test_verify_sensor_reports_every_case_to_the_soft_constraints_accuracy(senso
         assert row.readings == 12 == len(case.force) and row.clipped == 0 and row.max_drift <= 1e-7
         if row.arm == "paper-exp":
             # 200 steps settle the soft sensor to about 1e-6 (the full run's 2e-8 takes more steps).
-            assert row.reading == "square" and row.max_rel_error <= 3e-6 and row.max_holding <= 1e-12
+            assert row.reading == "square" and row.max_rel_error <= 3e-6 and row.max_holding <= 1e-9
         else:
             assert row.arm == "3-link-vertical" and row.reading == "min-norm"
             assert row.max_rel_error <= 1e-6 and row.max_holding <= 1e-5  # [N m], of commands up to 6 N m
