@@ -18,22 +18,8 @@ def main():
     os.makedirs(args.out, exist_ok=True)
 
     arm = jaxime.PlanarArm.paper_simulation()
-    # Two cases: (key in the numbers, label, actuation, colour); the ratio is the second over the first.
-    Case = jaxime.figures.Case
-    cases = [
-        Case(
-            "conventional",
-            "conventional (1, 1 N m)",
-            jaxime.Actuation.conventional((1.0, 1.0)),
-            jaxime.figures.CONVENTIONAL,
-        ),
-        Case(
-            "bi-articular",
-            "bi-articular (3 × 2/3 N m)",
-            jaxime.Actuation.biarticular((2 / 3, 2 / 3, 2 / 3)),
-            jaxime.figures.BIARTICULAR,
-        ),
-    ]
+    # The paper's two actuations with the same 2 N m budget; ratios are the second over the first.
+    cases = list(jaxime.figures.paper_cases())
     out = jaxime.figures.load_sweep_figure(
         os.path.join(args.out, "load_sweep.png"),
         arm,

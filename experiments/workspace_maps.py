@@ -23,22 +23,8 @@ def main():
 
     # The paper's simulation arm (Table I) and its two actuations with the same 2 N m budget.
     arm = jaxime.PlanarArm.paper_simulation()
-    # Two cases: (key in the numbers, label, actuation, colour); the ratio is the second over the first.
-    Case = jaxime.figures.Case
-    cases = [
-        Case(
-            "conventional",
-            "conventional (1, 1 N m)",
-            jaxime.Actuation.conventional((1.0, 1.0)),
-            jaxime.figures.CONVENTIONAL,
-        ),
-        Case(
-            "bi-articular",
-            "bi-articular (3 × 2/3 N m)",
-            jaxime.Actuation.biarticular((2 / 3, 2 / 3, 2 / 3)),
-            jaxime.figures.BIARTICULAR,
-        ),
-    ]
+    # The paper's two actuations with the same 2 N m budget; ratios are the second over the first.
+    cases = list(jaxime.figures.paper_cases())
     inv_mass = 2.0  # the paper's load, Mp = 0.5 kg
 
     t0 = time.perf_counter()

@@ -36,8 +36,8 @@ class Case:
 
 
 def _fraction(x):
-    """``x`` as ``'2/3'`` where it is a small fraction of thirds, else as ``'%g'``."""
-    return f"{x:g}" if abs(3 * x - round(3 * x)) > 1e-9 or abs(x - round(x)) < 1e-9 else f"{round(3 * x):d}/3"
+    """``x`` as ``'2/3'`` where it is a small fraction of thirds (to float32's precision), else as ``'%g'``."""
+    return f"{x:g}" if abs(3 * x - round(3 * x)) > 1e-6 or abs(x - round(x)) < 1e-6 else f"{round(3 * x):d}/3"
 
 
 def paper_cases(scale=1.0):
