@@ -6,14 +6,27 @@ Strict dtype promotion is on: the library must not rely on implicit promotion
 
 import gc
 import os
+import pathlib
 
 import jax
 import numpy as np
 import pytest
 
-# Commands run in-process (``jaxime.cli.main``, ``reproduce``) would switch JAX's persistent
-# compilation cache on for the whole test process; the tests of the cache run in child processes.
-os.environ["JAXIME_CACHE_DIR"] = "off"
+from jaxime._cache import _OFF, enable_compilation_cache
+
+# The suite keeps its compiled programs between runs in its own folder (JAX's persistent cache),
+# shared by parallel workers and by the commands the tests start; JAXIME_TEST_CACHE moves it, and
+# JAXIME_TEST_CACHE=off runs every compilation cold.
+_CACHE = os.environ.get("JAXIME_TEST_CACHE", str(pathlib.Path(__file__).parents[1] / ".pytest_cache" / "xla"))
+if _CACHE.strip().lower() in _OFF:
+    os.environ["JAXIME_CACHE_DIR"] = "off"
+else:
+    os.environ["JAXIME_CACHE_DIR"] = _CACHE
+    # Python processes the tests start (examples, several-process sweeps) read JAX's own variables.
+    os.environ["JAX_COMPILATION_CACHE_DIR"] = _CACHE
+    os.environ["JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS"] = "0"
+    os.environ["JAX_PERSISTENT_CACHE_MIN_ENTRY_SIZE_BYTES"] = "-1"
+enable_compilation_cache()
 
 jax.config.update("jax_enable_x64", True)
 jax.config.update("jax_numpy_dtype_promotion", "strict")

@@ -37,6 +37,7 @@ DEFAULT_SIZES = {
         np2=1024,
         pyc=2000,
         grid3=64,
+        scat3=1 << 18,
         masses=4,
         grid3m=40,
         poly2=512,
@@ -55,6 +56,7 @@ DEFAULT_SIZES = {
         np2=512,
         pyc=2000,
         grid3=384,
+        scat3=1 << 26,
         masses=8,
         grid3m=192,
         poly2=4096,
@@ -73,6 +75,7 @@ DEFAULT_SIZES = {
         np2=64,
         pyc=100,
         grid3=12,
+        scat3=1 << 11,
         masses=2,
         grid3m=8,
         poly2=64,
@@ -101,6 +104,13 @@ def _time_jax(fn, args, repeat):
         peak = int(m.temp_size_in_bytes + m.argument_size_in_bytes + m.output_size_in_bytes - m.alias_size_in_bytes)
     except Exception:  # not every backend reports it
         pass
+    flops = bytes_accessed = None
+    try:  # XLA's own count of the whole program: per posture, the floors of PERFORMANCE.md
+        cost = compiled.cost_analysis()
+        cost = cost[0] if isinstance(cost, (list, tuple)) else cost
+        flops, bytes_accessed = cost.get("flops"), cost.get("bytes accessed")
+    except Exception:
+        pass
     t0 = time.perf_counter()
     jax.block_until_ready(compiled(*args))
     first_s = time.perf_counter() - t0
@@ -110,7 +120,13 @@ def _time_jax(fn, args, repeat):
         jax.block_until_ready(compiled(*args))
         times.append(time.perf_counter() - t0)
     return dict(
-        best_s=min(times), median_s=statistics.median(times), compile_s=compile_s, first_run_s=first_s, peak_bytes=peak
+        best_s=min(times),
+        median_s=statistics.median(times),
+        compile_s=compile_s,
+        first_run_s=first_s,
+        peak_bytes=peak,
+        xla_flops=flops,
+        xla_bytes=bytes_accessed,
     )
 
 
@@ -204,13 +220,14 @@ def _axes(n, dtype):
     return jnp.asarray(-math.pi + step * (np.arange(n) + 0.5), dtype)
 
 
-def _scattered(n, dtype):
-    """``n`` postures with distinct ``q1`` and ``q2`` (integer Weyl sequences), made on the device."""
+def _scattered(n, dtype, joints=2):
+    """``n`` postures distinct in every joint (integer Weyl sequences), made on the device."""
     import jax
     import jax.numpy as jnp
 
     k = jax.lax.iota(jnp.uint32, n)
-    u = [(k * jnp.uint32(a)).astype(dtype) * (2 * math.pi / 2**32) - math.pi for a in (2654435761, 2246822519)]
+    mults = (2654435761, 2246822519, 3266489917)[:joints]
+    u = [(k * jnp.uint32(a)).astype(dtype) * (2 * math.pi / 2**32) - math.pi for a in mults]
     return jnp.stack(u, -1)
 
 
@@ -456,6 +473,23 @@ def ime3(rows, cfg, jnp, jax, jaxime):
         "postures",
         _time_jax(generic, (ax, ax, ax, b), cfg.repeat),
         f"{n}^3 grid, 6 actuators, inv_mass=2",
+    )
+
+    ns = cfg.sizes["scat3"]
+
+    def scattered(im):
+        r = jaxime.extended_ime(arm, act, _scattered(ns, cfg.dtype, 3), inv_mass=im)
+        return r.w_v, r.w_m, r.w_r
+
+    _row(
+        rows,
+        "ime3-scattered",
+        "jaxime extended_ime (generic)",
+        ns,
+        "postures",
+        _time_jax(scattered, (b,), cfg.repeat),
+        f"{ns} postures distinct in every joint, 6 actuators, inv_mass=2",
+        baseline=True,
     )
 
     nm, km = cfg.sizes["grid3m"], cfg.sizes["masses"]
