@@ -4,7 +4,7 @@
 #   STAGE=suite   OUT=/tmp/out bash experiments/gpu_run.sh   # the whole test suite on the GPU (float64)
 #   STAGE=bench   OUT=/tmp/out bash experiments/gpu_run.sh   # the benchmark at GPU sizes, then the cost profile
 #   STAGE=profile OUT=/tmp/out bash experiments/gpu_run.sh   # Nsight Compute on each generic workload's kernels
-#   DEVICE=cpu STAGE=bench BENCH_ARGS=--quick OUT=/tmp/out bash experiments/gpu_run.sh   # a dry run on a CPU
+#   SITE=none DEVICE=cpu STAGE=bench BENCH_ARGS=--quick OUT=/tmp/out bash experiments/gpu_run.sh   # a dry run on a CPU
 #
 # Packages the machine lacks (mujoco, mujoco-mjx, the test extra's models and peers) may be put in
 # .gpu/site.tar.xz, a tar of a site-packages folder named site312 (made with
@@ -21,10 +21,11 @@ mkdir -p "$OUT"
 export PYTHONUNBUFFERED=1
 export PYTHONPATH="$PWD${PYTHONPATH:+:$PYTHONPATH}"
 PY=${PY:-python3}
+SITE=${SITE:-.gpu/site.tar.xz}  # SITE=none: use only what the machine has
 
-if [ -f .gpu/site.tar.xz ]; then
-  tar xJf .gpu/site.tar.xz -C /tmp && export PYTHONPATH="/tmp/site312:$PYTHONPATH"
-elif compgen -G ".whl/*.whl" >/dev/null; then
+if [ -f "$SITE" ]; then
+  tar xJf "$SITE" -C /tmp && export PYTHONPATH="/tmp/site312:$PYTHONPATH"
+elif [ "$SITE" != none ] && compgen -G ".whl/*.whl" >/dev/null; then
   $PY -m pip install -q --no-index --no-deps --no-compile --no-cache-dir --upgrade --target /tmp/site312 .whl/*.whl \
     && export PYTHONPATH="/tmp/site312:$PYTHONPATH" || echo "wheel install failed: MJX workloads will be skipped"
 fi
