@@ -668,8 +668,11 @@ def test_bench_workloads_run_against_the_current_api(capsys, tmp_path, only):
         jax.config.update("jax_platforms", before)
     assert code == 0, err
     rows = json.loads((tmp_path / "b.json").read_text())["rows"]
-    assert {r["workload"].split("-")[0] for r in rows} == set(only.split(","))
+    assert {r["group"] for r in rows} == set(only.split(","))
     assert all(r["rate"] is not None and r["rate"] > 0 for r in rows), [r for r in rows if not r["rate"]]
+    # Compiled rows carry the compile time, the first call and XLA's count of the work: the floors.
+    compiled = [r for r in rows if "xla_flops" in r]
+    assert compiled and all(r["first_run_s"] > 0 and r["xla_flops"] > 0 and r["xla_bytes"] > 0 for r in compiled)
 
 
 def test_ctrl_c_and_unexpected_failures_are_one_line(capsys, monkeypatch):

@@ -695,11 +695,9 @@ def grad(rows, cfg, jnp, jax, jaxime):
 
 
 def mjx(rows, cfg, jnp, jax, jaxime):
-    sim_mod = _optional(jaxime, "_sim", "simulate_load_forces")
-    if sim_mod is None:
-        print("  mjx-verify     jaxime has no simulate_load_forces yet: skipped")
-        return
-    mjx_arm, simulate = sim_mod
+    from jaxime.sim import mjx_arm
+    from jaxime.sim import simulate_load_forces as simulate
+
     arm, act = jaxime.PlanarArm.paper_simulation(dtype=cfg.dtype), jaxime.Actuation.biarticular(dtype=cfg.dtype)
     sim = mjx_arm(arm, act, load_mass=0.5)
     bsz = cfg.sizes["mjx"]
@@ -724,27 +722,9 @@ def mjx(rows, cfg, jnp, jax, jaxime):
     )
 
 
-def _optional(jaxime, module, name):
-    import importlib
-
-    fn = getattr(jaxime, name, None)
-    try:
-        mod = importlib.import_module("jaxime." + module)
-    except ImportError:
-        return None
-    fn = fn or getattr(mod, name, None)
-    if fn is None:
-        return None
-    if name == "simulate_load_forces":
-        return getattr(jaxime, "mjx_arm", None) or mod.mjx_arm, fn
-    return fn
-
-
 def optimize(rows, cfg, jnp, jax, jaxime):
-    opt = _optional(jaxime, "_optimize", "optimize_posture")
-    if opt is None:
-        print("  optimize       jaxime has no optimize_posture yet: skipped")
-        return
+    from jaxime.optim import optimize_posture as opt
+
     arm = jaxime.PlanarArm.create([0.4, 0.35, 0.25], [1.5, 1.0, 0.5], dtype=cfg.dtype)
     a = [[1, 0, 0, 1, 0, 1], [0, 1, 0, 1, 1, 1], [0, 0, 1, 0, 1, 1]]
     act = jaxime.Actuation.create(np.array(a, float), np.array([1.0, 1.0, 0.8, 0.6, 0.6, 0.4]), dtype=cfg.dtype)
@@ -878,8 +858,11 @@ def run(args):
     rows = []
     t_start = time.perf_counter()
     for name in only:
+        first = len(rows)
         try:
             globals()[name](rows, cfg, jnp, jax, jaxime)
+            for r in rows[first:]:
+                r["group"] = name  # the --only name each row belongs to
         except Exception as e:  # one workload that fails (memory, a missing peer) must not lose the others
             print(
                 f"  {name:<14} failed: {type(e).__name__}: {str(e).splitlines()[0][:300] if str(e) else ''}", flush=True
@@ -887,6 +870,7 @@ def run(args):
             rows.append(
                 dict(
                     workload=name,
+                    group=name,
                     impl="failed",
                     error=f"{type(e).__name__}: {e}"[:2000],
                     baseline=False,
