@@ -1239,6 +1239,7 @@ def test_verify_quick_writes_figures_and_json(tmp_path, capsys):
     assert out["clipped_commands"] == 0
     assert sorted(p.name for p in tmp_path.glob("*.png")) == [
         "load_fig5.png",
+        "sensor_3_link_vertical.png",
         "sensor_fig12.png",
         "sensor_fig13.png",
         "sensor_fig14.png",
