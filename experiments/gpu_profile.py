@@ -21,24 +21,10 @@ import jax.numpy as jnp
 import numpy as np
 
 import jaxime
+from jaxime.cli._benchmark import _axes, _grid, _scattered  # the benchmark's own grids
 
 ON_GPU = jax.default_backend() == "gpu"
 F32 = jnp.float32
-
-
-def _axes(n):
-    step = 2 * np.pi / n
-    return jnp.asarray(-np.pi + step * (np.arange(n) + 0.5), F32)
-
-
-def _grid(*axes):
-    return jnp.stack(jnp.meshgrid(*axes, indexing="ij"), -1)
-
-
-def _scattered(n, joints):
-    k = jax.lax.iota(jnp.uint32, n)
-    mults = (2654435761, 2246822519, 3266489917)[:joints]
-    return jnp.stack([(k * jnp.uint32(a)).astype(F32) * (2 * np.pi / 2**32) - np.pi for a in mults], -1)
 
 
 def _arm3():
@@ -65,7 +51,7 @@ def workloads(scale):
         return r.w_v, r.w_m, r.w_r
 
     def ime3s(im):
-        r = jaxime.extended_ime(arm3, act3, _scattered(ns3, 3), inv_mass=im)
+        r = jaxime.extended_ime(arm3, act3, _scattered(ns3, F32, 3), inv_mass=im)
         return r.w_v, r.w_m, r.w_r
 
     def grad2(a, im):
@@ -85,11 +71,11 @@ def workloads(scale):
         return p.vertices, p.vertex_mask, p.normals, p.offsets, p.inradius
 
     return {
-        "ime2": (ime2, (_axes(n2), im), n2**2),
-        "ime3": (ime3, (_axes(n3), im), n3**3),
+        "ime2": (ime2, (_axes(n2, F32), im), n2**2),
+        "ime3": (ime3, (_axes(n3, F32), im), n3**3),
         "ime3s": (ime3s, (im,), ns3),
-        "grad2": (grad2, (_axes(g2), im), g2**2),
-        "grad3": (grad3, (_axes(g3), im), g3**3),
+        "grad2": (grad2, (_axes(g2, F32), im), g2**2),
+        "grad3": (grad3, (_axes(g3, F32), im), g3**3),
         "poly3": (poly3, (J, bias), np3),
     }
 
