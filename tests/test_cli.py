@@ -1294,3 +1294,69 @@ def test_enable_compilation_cache_caches_every_program(tmp_path):
     ).stdout.split()
     assert out == [str(tmp_path / "c"), str(tmp_path / "c"), "0.0", "-1"]
     assert (tmp_path / "c").is_dir()
+
+
+# ------------------------------------------------------------------ traced programs kept on disk
+
+
+def _measures_inputs(rng):
+    """The eval program's arguments at a random valid posture, velocity and load of the experimental arm."""
+    arm = planar.PlanarArm.paper_experiment()
+    act = jaxime.Actuation.create([[1.0, 0.0, 1.0], [0.0, 1.0, 1.0]], rng.uniform(0.1, 0.5, 3))
+    return arm, act, rng.uniform(-2.5, 2.5, 2), rng.uniform(-1.0, 1.0, 2), float(rng.uniform(0.0, 3.0))
+
+
+def test_stored_call_reads_its_program_back_with_the_results_of_a_plain_call(monkeypatch, tmp_path):
+    import jax
+
+    from jaxime import _cache
+    from jaxime.cli._eval import _planar_measures
+
+    folder = tmp_path / "exported"
+    monkeypatch.setattr(_cache, "program_folder", lambda: str(folder))
+    measures = _planar_measures("force", "min-norm", "min-norm")
+    rng = np.random.default_rng(7)
+    first = _measures_inputs(rng)
+    _cache.stored_call("eval-test", measures, *first)
+    (stored,) = folder.iterdir()
+
+    traced = []  # stored_call falls back on a plain call where export fails: count, don't raise
+
+    def export(*args, **kwargs):
+        traced.append(args)
+        raise RuntimeError("traced again")
+
+    monkeypatch.setattr(jax.export, "export", export)
+    for _ in range(3):  # new values, the same shapes: the one stored program, never traced
+        args = _measures_inputs(rng)
+        got = _cache.stored_call("eval-test", measures, *args)
+        want = jax.jit(measures)(*args)
+        for g, w in zip(jax.tree.leaves(got), jax.tree.leaves(want), strict=True):
+            np.testing.assert_allclose(np.asarray(g), np.asarray(w), rtol=1e-13, atol=1e-15)
+    assert traced == [] and list(folder.iterdir()) == [stored]
+
+
+def test_stored_call_replaces_an_unreadable_file_and_keys_on_the_shapes(monkeypatch, tmp_path):
+    import jax
+
+    from jaxime import _cache
+
+    folder = tmp_path / "exported"
+    monkeypatch.setattr(_cache, "program_folder", lambda: str(folder))
+    fn = lambda x: {"s": jnp.sin(x).sum()}
+    _cache.stored_call("sum", fn, np.zeros(3))
+    (path,) = folder.iterdir()
+    path.write_bytes(b"not a program")
+    assert float(_cache.stored_call("sum", fn, np.full(3, 0.5))["s"]) == pytest.approx(3 * np.sin(0.5), rel=1e-15)
+    assert path.read_bytes() != b"not a program" and jax.export.deserialize(bytearray(path.read_bytes()))
+    _cache.stored_call("sum", fn, np.zeros(4))  # another shape: another program beside it
+    assert len(list(folder.iterdir())) == 2
+
+
+def test_stored_call_without_the_compilation_cache_writes_nothing(monkeypatch, tmp_path):
+    from jaxime import _cache
+
+    monkeypatch.setattr(_cache, "program_folder", lambda: None)
+    monkeypatch.chdir(tmp_path)
+    assert float(_cache.stored_call("sum", lambda x: {"s": x.sum()}, np.arange(4.0))["s"]) == 6.0
+    assert list(tmp_path.iterdir()) == []

@@ -1,7 +1,8 @@
 """``jaxime eval``: the extended IME, its indices and the exact polytope at one posture."""
 
-import functools
+from types import SimpleNamespace
 
+from .._cache import stored_call
 from ._args import CommandError, cli_words, dumps, parse_floats, reject, reject_empty
 from ._arm import (
     ANGLE_MAX,
@@ -118,29 +119,35 @@ def _evaluate_planar(args):
     arm_out, act_out = describe_planar(args.planar, arm, actuation)
     out = {"arm": arm_out, "actuation": act_out, "header": planar_header(args.planar, arm, actuation)}
     load = args.load.inv_mass if args.space == "force" else args.load.mass
-    ime, poly = _planar_measures(args.space, args.weighting, args.redundancy)(arm, actuation, q, qd, load)
-    return _results(out, args, q, qd, ime, poly, ("x", "y"))
+    measures = _planar_measures(args.space, args.weighting, args.redundancy)
+    name = f"eval-{args.space}-{args.weighting}-{args.redundancy}"
+    ime, poly = stored_call(name, measures, arm, actuation, q, qd, load)
+    return _results(out, args, q, qd, SimpleNamespace(**ime), SimpleNamespace(**poly), ("x", "y"))
 
 
-@functools.cache
+POLYTOPE_FIELDS = ("count", "vertices", "normals", "offsets", "inradius", "zero_margin", "empty", "unbounded")
+
+
 def _planar_measures(space, weighting, redundancy):
-    """The ellipse and the polytope as one compiled program.
+    """The ellipse's and the polytope's fields, as dicts, from one program.
 
-    The arguments are checked already; one program instead of the dynamics'
-    dozen small eager ones keeps a run from the compilation cache short.
+    The arguments are checked already. One program, stored once traced
+    (``stored_call``), instead of the dynamics' dozen small eager ones keeps a
+    run from the cache short.
     """
-    import jax
-
     from .. import planar
 
     def measures(arm, actuation, q, qd, load):
+        kw = {"redundancy": redundancy}
         if space == "force":
-            ime = planar.extended_ime(arm, actuation, q, qd, load, weighting=weighting, redundancy=redundancy)
-            return ime, planar.force_polytope(arm, actuation, q, qd, load, redundancy=redundancy)
-        ime = planar.extended_ime_acceleration(arm, actuation, q, qd, load, weighting=weighting, redundancy=redundancy)
-        return ime, planar.acceleration_polytope(arm, actuation, q, qd, load, redundancy=redundancy)
+            ime = planar.extended_ime(arm, actuation, q, qd, load, weighting=weighting, **kw)
+            poly = planar.force_polytope(arm, actuation, q, qd, load, **kw)
+        else:
+            ime = planar.extended_ime_acceleration(arm, actuation, q, qd, load, weighting=weighting, **kw)
+            poly = planar.acceleration_polytope(arm, actuation, q, qd, load, **kw)
+        return {n: getattr(ime, n) for n in IME_FIELDS}, {n: getattr(poly, n) for n in POLYTOPE_FIELDS}
 
-    return jax.jit(measures)
+    return measures
 
 
 def _evaluate_model(args):

@@ -135,7 +135,8 @@ def check_rank(act):
     """Raises if the scaled alignment ``A diag((upper - lower) / 2)`` is rank deficient."""
     if not (is_concrete(act.alignment) and is_concrete(act.lower) and is_concrete(act.upper)):
         return
-    gens = np.asarray(generators(act), dtype=float).reshape((-1,) + tuple(act.alignment.shape[-2:]))
+    a, lo, hi = (np.asarray(x, dtype=float) for x in (act.alignment, act.lower, act.upper))
+    gens = (a * ((hi - lo) / 2)[..., None, :]).reshape((-1,) + a.shape[-2:])  # on the host: no eager device ops
     n = act.n_joints
     for g in gens:
         r = np.linalg.matrix_rank(g)
