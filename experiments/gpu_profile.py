@@ -1,6 +1,7 @@
-"""Where the generic evaluators' time goes: XLA's cost count per posture, and one call under Nsight Compute.
+"""Where the generic evaluators' time goes: XLA's cost count per posture, a kernel timeline, Nsight Compute.
 
     python experiments/gpu_profile.py cost [--json PATH]     # flops, bytes and kernels per posture, and the rate
+    python experiments/gpu_profile.py trace [--json PATH]    # each kernel's time per call (JAX's profiler)
     ncu --profile-from-start off --csv ... python experiments/gpu_profile.py ncu ime3
 
 ``cost`` compiles each workload at a size that fills an H100 and prints, per posture, XLA's
@@ -8,6 +9,9 @@ count of floating-point operations and of bytes moved between kernels (its ``cos
 the number of kernels the program launches, and the measured rate. Against the datasheet these
 give the floors of ``PERFORMANCE.md``. ``ncu`` runs one workload once, at a smaller size, with
 the profiler on only around that call, so Nsight Compute reports exactly that call's kernels.
+``trace`` runs each workload three times under JAX's own profiler (no Nsight needed) and reads
+the device's kernel events from its Perfetto trace: the time of each kernel per call, and how
+much of the call the device was busy.
 """
 
 import argparse
@@ -126,6 +130,61 @@ def cost(json_path):
             json.dump(dict(device=str(jax.devices()[0].device_kind), jax=jax.__version__, rows=rows), f, indent=1)
 
 
+def _device_events(folder):
+    """``(name, duration in µs)`` of every event on a device (GPU) track of the Perfetto trace in ``folder``."""
+    import gzip
+    import pathlib
+
+    (path,) = pathlib.Path(folder).rglob("*perfetto_trace.json.gz")
+    events = json.loads(gzip.decompress(path.read_bytes()))["traceEvents"]
+    tracks = {e["pid"]: e["args"]["name"] for e in events if e.get("ph") == "M" and e.get("name") == "process_name"}
+    device = {pid for pid, name in tracks.items() if "/device:" in name}
+    return [(e["name"], float(e["dur"])) for e in events if e.get("ph") == "X" and e.get("pid") in device]
+
+
+def trace(json_path, calls=3):
+    import tempfile
+
+    rows = []
+    for name, (fn, args, count) in workloads(1.0 if ON_GPU else 1 / 256).items():
+        compiled = jax.jit(fn).lower(*args).compile()
+        jax.block_until_ready(compiled(*args))
+        with tempfile.TemporaryDirectory() as folder:
+            t0 = time.perf_counter()
+            with jax.profiler.trace(folder, create_perfetto_trace=True):
+                for _ in range(calls):
+                    jax.block_until_ready(compiled(*args))
+            wall = (time.perf_counter() - t0) / calls
+            events = _device_events(folder)
+        by_kernel = {}
+        for k, dur in events:
+            t, n = by_kernel.get(k, (0.0, 0))
+            by_kernel[k] = (t + dur / calls, n + 1)
+        busy = sum(t for t, _ in by_kernel.values()) * 1e-6
+        top = sorted(by_kernel.items(), key=lambda kv: -kv[1][0])[:8]
+        rows.append(
+            dict(
+                workload=name,
+                postures=count,
+                wall_s=wall,
+                device_busy_s=busy,
+                kernels_per_call=sum(n for _, n in by_kernel.values()) / calls,
+                top=[dict(kernel=k, us_per_call=t, share=t * 1e-6 / busy if busy else 0.0) for k, (t, _) in top],
+            )
+        )
+        print(
+            f"{name:6} {count:>11,d} postures  call {wall * 1e3:8.2f} ms (profiled)  device busy {busy * 1e3:8.2f} ms  "
+            f"{rows[-1]['kernels_per_call']:.0f} kernels per call",
+            flush=True,
+        )
+        for k, (t, _) in top:
+            print(f"         {t / 1e3:8.3f} ms  {t * 1e-6 / busy if busy else 0:5.1%}  {k[:90]}", flush=True)
+        del compiled
+    if json_path:
+        with open(json_path, "w") as f:
+            json.dump(dict(device=str(jax.devices()[0].device_kind), jax=jax.__version__, rows=rows), f, indent=1)
+
+
 def ncu(name):
     import cupy
 
@@ -140,11 +199,11 @@ def ncu(name):
 
 def main(argv=None):
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("mode", choices=("cost", "ncu"))
+    p.add_argument("mode", choices=("cost", "trace", "ncu"))
     p.add_argument("workload", nargs="?", default="ime3")
     p.add_argument("--json")
     a = p.parse_args(argv)
-    cost(a.json) if a.mode == "cost" else ncu(a.workload)
+    {"cost": lambda: cost(a.json), "trace": lambda: trace(a.json), "ncu": lambda: ncu(a.workload)}[a.mode]()
 
 
 if __name__ == "__main__":

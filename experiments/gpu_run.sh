@@ -3,6 +3,7 @@
 #
 #   STAGE=suite   OUT=/tmp/out bash experiments/gpu_run.sh   # the whole test suite on the GPU (float64)
 #   STAGE=bench   OUT=/tmp/out bash experiments/gpu_run.sh   # the benchmark at GPU sizes, then the cost profile
+#   STAGE=trace   OUT=/tmp/out bash experiments/gpu_run.sh   # each workload's kernels and their times (JAX's profiler)
 #   STAGE=profile OUT=/tmp/out bash experiments/gpu_run.sh   # Nsight Compute on each generic workload's kernels
 #   SITE=none DEVICE=cpu STAGE=bench BENCH_ARGS=--quick OUT=/tmp/out bash experiments/gpu_run.sh   # a dry run on a CPU
 #
@@ -59,6 +60,10 @@ bench)
     | grep -v "Failed to import" | tee "$OUT/bench_$DEVICE.log"
   echo "benchmark exit ${PIPESTATUS[0]}" | tee -a "$OUT/bench_$DEVICE.log"
   timeout 150 $PY experiments/gpu_profile.py cost --json "$OUT/cost_$DEVICE.json" 2>&1 | tee "$OUT/cost_$DEVICE.log"
+  ;;
+trace)
+  timeout "$BENCH_TIMEOUT" $PY experiments/gpu_profile.py trace --json "$OUT/trace_$DEVICE.json" 2>&1 \
+    | grep -v "Failed to import" | tee "$OUT/trace_$DEVICE.log"
   ;;
 profile)
   for w in ime3 ime3s grad2 grad3 poly3; do

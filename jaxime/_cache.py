@@ -7,8 +7,10 @@ The command line turns it on for every run; in Python it is one call,
 import contextlib
 import functools
 import hashlib
+import inspect
 import os
 import pathlib
+import pickle
 
 #: The environment variable that moves the cache, or turns it off (``off`` or empty).
 ENV = "JAXIME_CACHE_DIR"
@@ -68,74 +70,176 @@ def enable_compilation_cache(path=None):
     return folder
 
 
-def stored_call(name, fn, *args):
-    """``jax.jit(fn)(*args)``, its traced program kept on disk beside the compiled ones.
+class stored_jit:  # noqa: N801 - used as jax.jit is, as a decorator
+    """``jax.jit`` whose traced programs, while the compilation cache is on, are kept on disk.
 
-    A process that calls ``fn`` once spends most of its time tracing it, which
-    JAX's compilation cache does not keep. Here the traced program is exported
-    (:mod:`jax.export`) into ``<compilation cache>/exported`` and read back by
-    the next process with the same ``name``, argument structure, shapes and
-    dtypes, jaxime source, jax version and backend, so that its run is a
-    compilation-cache hit with no tracing. Without the compilation cache
-    (:func:`enable_compilation_cache` not called, or turned off) this is a plain
-    ``jax.jit`` call; so is it when the program cannot be exported or stored.
+    JAX's persistent cache keeps the compiled program but not its tracing,
+    which a fresh process still pays: for jaxime's larger programs (a posture
+    search, MJX's kernels, the figures' batches) seconds each. With the cache
+    on (:func:`enable_compilation_cache`), a call from outside any trace looks
+    in ``<compilation cache>/programs`` for the program exported
+    (:mod:`jax.export`) by an earlier process, keyed by the function, its static
+    arguments, ``key``, the arguments' structure, shapes and dtypes, jaxime's
+    source, jax's version, the backend and its devices, and runs it without
+    tracing (its compilation is then JAX's cache hit); the first such call
+    traces, exports and stores it. Called under a trace (inside your own
+    ``jit`` or ``grad``), with the cache off, or where a program cannot be
+    exported, it is the plain ``jax.jit``.
 
-    Args:
-      name: a file-name-safe word that names the program.
-      fn: a pure function of ``args`` (pytrees of arrays) returning nested
-        dicts, lists or tuples of arrays (what :mod:`jax.export` can store).
-      *args: its arguments.
-
-    Returns:
-      ``fn(*args)``, as jax arrays.
+    Use it as ``jax.jit``: ``@stored_jit`` or
+    ``@functools.partial(stored_jit, static_argnames=(...))``. ``.lower`` and
+    the other attributes are ``jax.jit``'s. A function that closes over values
+    must name them in ``key`` (:meth:`call`), or they would be taken from the
+    program that was stored first. Files of an older jaxime source are removed
+    when the new one is written.
     """
+
+    def __init__(self, fn, *, static_argnames=()):
+        import jax
+
+        functools.update_wrapper(self, fn)
+        self._fn = fn
+        self._static = tuple(static_argnames)
+        self._jitted = jax.jit(fn, static_argnames=self._static)
+        self._name = f"{fn.__module__}.{fn.__qualname__}".replace("<", "").replace(">", "")
+        kinds = (inspect.Parameter.POSITIONAL_ONLY, inspect.Parameter.POSITIONAL_OR_KEYWORD)
+        params = inspect.signature(fn).parameters.values()
+        self._positional = [p.name for p in params if p.kind in kinds]
+        self._varargs = any(p.kind == inspect.Parameter.VAR_POSITIONAL for p in params)
+
+    def __getattr__(self, attr):
+        return getattr(self._jitted, attr)
+
+    def __call__(self, *args, **kwargs):
+        return self.call((), *args, **kwargs)
+
+    def call(self, key, *args, **kwargs):
+        """``self(*args, **kwargs)``, with ``key`` (picklable) added to what names the stored program."""
+        names = self._positional[: len(args)]
+        first = next((i for i, n in enumerate(names) if n in self._static), None)
+        if first is not None:  # a static argument given by position: it and those after it by keyword
+            if self._varargs and len(args) > len(self._positional):
+                return self._jitted(*args, **kwargs)
+            kwargs = {**dict(zip(self._positional[first:], args[first:], strict=False)), **kwargs}
+            args = args[:first]
+        return _stored(self._name, self._jitted, self._static, key, args, kwargs)
+
+
+_LOADED = {}  # the programs this process has read or exported, by digest
+_LOADED_MAX = 64
+
+
+def _stored(name, jitted, static_names, key, args, kwargs):
     import jax
-    import numpy as np
-
-    leaves, tree = jax.tree_util.tree_flatten(args)
-    leaves = [np.asarray(x) for x in leaves]
-
-    def flat(*xs):
-        return fn(*jax.tree_util.tree_unflatten(tree, xs))
 
     folder = program_folder()
-    if folder is None:
-        return jax.jit(flat)(*leaves)
-    key = (
-        name,
-        _source_digest(),
-        jax.__version__,
-        jax.default_backend(),
-        bool(jax.config.jax_enable_x64),
-        str(tree),
-        [(x.shape, x.dtype.str) for x in leaves],
-    )
-    path = os.path.join(folder, f"{name}-{hashlib.sha256(repr(key).encode()).hexdigest()[:40]}.jaxexport")
+    static = {k: v for k, v in kwargs.items() if k in static_names}
+    dynamic = {k: v for k, v in kwargs.items() if k not in static_names}
+    leaves, tree = jax.tree_util.tree_flatten((args, dynamic))
+    if folder is None or any(isinstance(x, jax.core.Tracer) for x in leaves):
+        return jitted(*args, **kwargs)
+    try:
+        avals = [jax.typeof(x) for x in leaves]
+        what = (name, key, sorted(static.items()), tree, [(a.shape, str(a.dtype), a.weak_type) for a in avals])
+        digest = hashlib.sha256(pickle.dumps(what, protocol=4) + _environment().encode()).hexdigest()[:40]
+    except Exception:  # an argument or static value that cannot be named (not picklable)
+        return jitted(*args, **kwargs)
+    program = _LOADED.get(digest)
+    if program is not None:
+        return program(*leaves)
+    stem = f"{name}-{_source_digest()[:12]}"
+    path = os.path.join(folder, f"{stem}-{digest}{PROGRAM_SUFFIX}")
+    program = _read_program(path)
+    if program is not None:
+        try:
+            out = program(*leaves)
+        except Exception:  # read, but not runnable here (another jax wrote it): trace again
+            program = None
+    if program is None:
+        out_trees = []
+
+        def flat(*xs):
+            a, k = jax.tree_util.tree_unflatten(tree, xs)
+            out, out_tree = jax.tree_util.tree_flatten(jitted(*a, **k, **static))
+            out_trees.append(out_tree)
+            return out
+
+        try:
+            exported = jax.export.export(jax.jit(flat))(*leaves)
+            data = pickle.dumps((exported.serialize(), out_trees[-1]), protocol=4)
+        except Exception:  # a program jax.export cannot store: the plain call
+            return jitted(*args, **kwargs)
+        _write_program(path, data, stem, folder)
+        program = _program(exported, out_trees[-1])
+        out = program(*leaves)
+    if len(_LOADED) >= _LOADED_MAX:
+        _LOADED.pop(next(iter(_LOADED)))
+    _LOADED[digest] = program
+    return out
+
+
+#: The stored programs' file ending (JAX's own cache files end in ``-cache`` and ``-atime``).
+PROGRAM_SUFFIX = ".jaxexport"
+
+
+def _program(exported, out_tree):
+    """The exported program as a function of the arguments' leaves, returning the original structure."""
+    import jax
+
+    call = jax.jit(exported.call)
+    return lambda *leaves: jax.tree_util.tree_unflatten(out_tree, call(*leaves))
+
+
+def _read_program(path):
+    import jax
+
     try:
         with open(path, "rb") as f:
-            return jax.export.deserialize(bytearray(f.read())).call(*leaves)
-    except Exception:  # absent, unreadable or from a jax that reads it differently: export it again
-        pass
-    try:
-        exported = jax.export.export(jax.jit(flat))(*leaves)
-        data = exported.serialize()
-    except Exception:  # a program jax.export cannot store
-        return jax.jit(flat)(*leaves)
+            data, out_tree = pickle.load(f)
+        return _program(jax.export.deserialize(bytearray(data)), out_tree)
+    except Exception:  # absent, cut short, or written by a jax that reads it differently: trace again
+        return None
+
+
+def _write_program(path, data, stem, folder):
     with contextlib.suppress(OSError):  # a read-only cache: the next run traces again
         os.makedirs(folder, exist_ok=True)
         partial = f"{path}.{os.getpid()}.tmp"
         with open(partial, "wb") as f:
             f.write(data)
-        os.replace(partial, path)  # atomic: a reader beside sees the old file or the whole new one
-    return exported.call(*leaves)
+        os.replace(partial, path)  # atomic: a reader beside sees no file or the whole new one
+        prefix = stem.rsplit("-", 1)[0] + "-"
+        for old in os.listdir(folder):  # the same program from an older jaxime source: never read again
+            if old.startswith(prefix) and old.endswith(PROGRAM_SUFFIX) and not old.startswith(stem):
+                with contextlib.suppress(OSError):
+                    os.remove(os.path.join(folder, old))
 
 
 def program_folder():
-    """Where :func:`stored_call` keeps programs: ``<compilation cache>/exported``, or ``None`` with no cache."""
+    """Where :class:`stored_jit` keeps programs: ``<compilation cache>/programs``, or ``None`` with no cache."""
     import jax
 
     folder = jax.config.jax_compilation_cache_dir
-    return os.path.join(folder, "exported") if folder else None
+    return os.path.join(folder, "programs") if folder else None
+
+
+@functools.cache
+def _environment():
+    """What a stored program was traced for: jax and jaxlib, x64, the backend and its devices."""
+    import jax
+    import jaxlib
+
+    devices = jax.devices()
+    return repr(
+        (
+            jax.__version__,
+            jaxlib.__version__,
+            bool(jax.config.jax_enable_x64),
+            jax.default_backend(),
+            devices[0].client.platform_version,
+            [d.device_kind for d in devices],
+        )
+    )
 
 
 @functools.cache

@@ -33,6 +33,8 @@ import pytest
 
 import jaxime
 from jaxime import planar
+from jaxime.cli import _bench as cli_bench
+from jaxime.cli import _eval as cli_eval
 from jaxime.cli import main
 from jaxime.models import MujocoArm
 
@@ -610,6 +612,8 @@ def test_bench_without_a_gpu_is_a_clean_error(capsys):
 
 def test_bench_fails_when_a_workload_fails(capsys, tmp_path, monkeypatch):
     """The benchmark script reports a failed workload in its JSON; ``jaxime bench`` then exits 1 and names it."""
+    import jax
+
     script = tmp_path / "benchmark.py"
     script.write_text(
         "import json\n"
@@ -629,11 +633,12 @@ def test_bench_fails_when_a_workload_fails(capsys, tmp_path, monkeypatch):
         "    json.dump(dict(rows=rows), open(args.json, 'w'))\n"
         "    return 0\n"
     )
-    monkeypatch.setattr(jaxime.cli._bench, "SCRIPT", script)
-    code, _, err = cli(capsys, "bench", "--quick")
+    monkeypatch.setattr(cli_bench, "SCRIPT", script)
+    device = "gpu" if jax.default_backend() == "gpu" else "cpu"  # in-process: the platform JAX already runs on
+    code, _, err = cli(capsys, "bench", "--quick", "--device", device)
     assert code == 1 and err.count("\n") == 1 and "sweep (MemoryError: too big)" in err
-    monkeypatch.setattr(jaxime.cli._bench, "SCRIPT", tmp_path / "missing.py")
-    code, _, err = cli(capsys, "bench", "--quick")
+    monkeypatch.setattr(cli_bench, "SCRIPT", tmp_path / "missing.py")
+    code, _, err = cli(capsys, "bench", "--quick", "--device", device)
     assert code == 2 and "missing from this installation" in err
 
 
@@ -679,14 +684,14 @@ def test_ctrl_c_and_unexpected_failures_are_one_line(capsys, monkeypatch):
     def interrupted(args):
         raise KeyboardInterrupt
 
-    monkeypatch.setattr(jaxime.cli._eval, "run", interrupted)
+    monkeypatch.setattr(cli_eval, "run", interrupted)
     code, _, err = cli(capsys, "eval", "--q", "1,1")
     assert code == 130 and err == "jaxime eval: interrupted\n"
 
     def broken(args):
         raise RuntimeError("XLA ran out of\nmemory")
 
-    monkeypatch.setattr(jaxime.cli._eval, "run", broken)
+    monkeypatch.setattr(cli_eval, "run", broken)
     code, _, err = cli(capsys, "eval", "--q", "1,1")
     assert (
         code == 1
@@ -1294,69 +1299,3 @@ def test_enable_compilation_cache_caches_every_program(tmp_path):
     ).stdout.split()
     assert out == [str(tmp_path / "c"), str(tmp_path / "c"), "0.0", "-1"]
     assert (tmp_path / "c").is_dir()
-
-
-# ------------------------------------------------------------------ traced programs kept on disk
-
-
-def _measures_inputs(rng):
-    """The eval program's arguments at a random valid posture, velocity and load of the experimental arm."""
-    arm = planar.PlanarArm.paper_experiment()
-    act = jaxime.Actuation.create([[1.0, 0.0, 1.0], [0.0, 1.0, 1.0]], rng.uniform(0.1, 0.5, 3))
-    return arm, act, rng.uniform(-2.5, 2.5, 2), rng.uniform(-1.0, 1.0, 2), float(rng.uniform(0.0, 3.0))
-
-
-def test_stored_call_reads_its_program_back_with_the_results_of_a_plain_call(monkeypatch, tmp_path):
-    import jax
-
-    from jaxime import _cache
-    from jaxime.cli._eval import _planar_measures
-
-    folder = tmp_path / "exported"
-    monkeypatch.setattr(_cache, "program_folder", lambda: str(folder))
-    measures = _planar_measures("force", "min-norm", "min-norm")
-    rng = np.random.default_rng(7)
-    first = _measures_inputs(rng)
-    _cache.stored_call("eval-test", measures, *first)
-    (stored,) = folder.iterdir()
-
-    traced = []  # stored_call falls back on a plain call where export fails: count, don't raise
-
-    def export(*args, **kwargs):
-        traced.append(args)
-        raise RuntimeError("traced again")
-
-    monkeypatch.setattr(jax.export, "export", export)
-    for _ in range(3):  # new values, the same shapes: the one stored program, never traced
-        args = _measures_inputs(rng)
-        got = _cache.stored_call("eval-test", measures, *args)
-        want = jax.jit(measures)(*args)
-        for g, w in zip(jax.tree.leaves(got), jax.tree.leaves(want), strict=True):
-            np.testing.assert_allclose(np.asarray(g), np.asarray(w), rtol=1e-13, atol=1e-15)
-    assert traced == [] and list(folder.iterdir()) == [stored]
-
-
-def test_stored_call_replaces_an_unreadable_file_and_keys_on_the_shapes(monkeypatch, tmp_path):
-    import jax
-
-    from jaxime import _cache
-
-    folder = tmp_path / "exported"
-    monkeypatch.setattr(_cache, "program_folder", lambda: str(folder))
-    fn = lambda x: {"s": jnp.sin(x).sum()}
-    _cache.stored_call("sum", fn, np.zeros(3))
-    (path,) = folder.iterdir()
-    path.write_bytes(b"not a program")
-    assert float(_cache.stored_call("sum", fn, np.full(3, 0.5))["s"]) == pytest.approx(3 * np.sin(0.5), rel=1e-15)
-    assert path.read_bytes() != b"not a program" and jax.export.deserialize(bytearray(path.read_bytes()))
-    _cache.stored_call("sum", fn, np.zeros(4))  # another shape: another program beside it
-    assert len(list(folder.iterdir())) == 2
-
-
-def test_stored_call_without_the_compilation_cache_writes_nothing(monkeypatch, tmp_path):
-    from jaxime import _cache
-
-    monkeypatch.setattr(_cache, "program_folder", lambda: None)
-    monkeypatch.chdir(tmp_path)
-    assert float(_cache.stored_call("sum", lambda x: {"s": x.sum()}, np.arange(4.0))["s"]) == 6.0
-    assert list(tmp_path.iterdir()) == []

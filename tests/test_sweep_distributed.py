@@ -126,9 +126,11 @@ def _run_cluster(count, n, dtype, chunk, devices_per_process=2, timeout=240):
 
 @functools.cache
 def _reference(n, dtype, chunk):
-    """The same sweep in this process, on one device."""
-    fn, axes = _problem(n, dtype)
-    out = jaxime.sweep(fn, axes, chunk=chunk, reductions=ALL, devices=jax.devices()[:1])
+    """The same sweep in this process, on one CPU device as the processes run, its axes too (also where a GPU is)."""
+    cpu = jax.devices("cpu")[:1]
+    with jax.default_device(cpu[0]):
+        fn, axes = _problem(n, dtype)
+        out = jaxime.sweep(fn, axes, chunk=chunk, reductions=ALL, devices=cpu)
     return {
         name: {key: np.asarray(getattr(r, key)).astype(np.float64).tolist() for key in FIELDS}
         for name, r in out.items()

@@ -1,8 +1,9 @@
 """``jaxime eval``: the extended IME, its indices and the exact polytope at one posture."""
 
+import functools
 from types import SimpleNamespace
 
-from .._cache import stored_call
+from .._cache import stored_jit
 from ._args import CommandError, cli_words, dumps, parse_floats, reject, reject_empty
 from ._arm import (
     ANGLE_MAX,
@@ -120,19 +121,19 @@ def _evaluate_planar(args):
     out = {"arm": arm_out, "actuation": act_out, "header": planar_header(args.planar, arm, actuation)}
     load = args.load.inv_mass if args.space == "force" else args.load.mass
     measures = _planar_measures(args.space, args.weighting, args.redundancy)
-    name = f"eval-{args.space}-{args.weighting}-{args.redundancy}"
-    ime, poly = stored_call(name, measures, arm, actuation, q, qd, load)
+    ime, poly = measures.call((args.space, args.weighting, args.redundancy), arm, actuation, q, qd, load)
     return _results(out, args, q, qd, SimpleNamespace(**ime), SimpleNamespace(**poly), ("x", "y"))
 
 
 POLYTOPE_FIELDS = ("count", "vertices", "normals", "offsets", "inradius", "zero_margin", "empty", "unbounded")
 
 
+@functools.cache
 def _planar_measures(space, weighting, redundancy):
     """The ellipse's and the polytope's fields, as dicts, from one program.
 
-    The arguments are checked already. One program, stored once traced
-    (``stored_call``), instead of the dynamics' dozen small eager ones keeps a
+    The arguments are checked already. One program, kept whole once compiled
+    (``stored_jit``), instead of the dynamics' dozen small eager ones keeps a
     run from the cache short.
     """
     from .. import planar
@@ -147,7 +148,7 @@ def _planar_measures(space, weighting, redundancy):
             poly = planar.acceleration_polytope(arm, actuation, q, qd, load, **kw)
         return {n: getattr(ime, n) for n in IME_FIELDS}, {n: getattr(poly, n) for n in POLYTOPE_FIELDS}
 
-    return measures
+    return stored_jit(measures)
 
 
 def _evaluate_model(args):

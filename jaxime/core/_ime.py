@@ -26,6 +26,7 @@ import functools
 import jax
 import jax.numpy as jnp
 
+from .._cache import stored_jit
 from . import _actuation as act_lib
 from . import _linalg as la
 from ._dynamics import batch_shape, check_dynamics, check_reading, held_end_point, load_parameter, reading_for
@@ -295,7 +296,7 @@ def _ime(dyn, actuation, alpha, beta, gamma, weighting, redundancy):
     return _in_torque_units(out, s, m)
 
 
-@functools.partial(jax.jit, static_argnames=("weighting", "space", "redundancy"))
+@functools.partial(stored_jit, static_argnames=("weighting", "space", "redundancy"))
 def _ime_jit(dyn, actuation, load, weighting, space, redundancy):
     # The load over the whole batch: every mask derived from it then has the batch's shape.
     load = jnp.broadcast_to(load, batch_shape(dyn, actuation, load))

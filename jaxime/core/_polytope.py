@@ -21,6 +21,7 @@ import functools
 import jax
 import jax.numpy as jnp
 
+from .._cache import stored_jit
 from . import _actuation as act_lib
 from . import _linalg as la
 from ._dynamics import batch_shape, check_dynamics, check_reading, held_end_point, load_parameter, reading_for
@@ -137,7 +138,7 @@ def _polytope(dyn, actuation, alpha, beta, gamma, redundancy, box, space):
     return _min_norm(dyn, actuation, alpha, beta, gamma)
 
 
-@functools.partial(jax.jit, static_argnames=("space", "redundancy", "box"))
+@functools.partial(stored_jit, static_argnames=("space", "redundancy", "box"))
 def _polytope_jit(dyn, actuation, load, space, redundancy, box=False):
     # The load over the whole batch: every mask derived from it then has the batch's shape.
     load = jnp.broadcast_to(load, batch_shape(dyn, actuation, load))

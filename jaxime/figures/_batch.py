@@ -10,6 +10,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from .._cache import stored_jit
 from ..core import (
     ExtendedIME,
     Polytope,
@@ -90,7 +91,7 @@ def _measures(arm, actuation, q, inv_mass, mass, redundancy, acceleration):
     )
 
 
-_measures_jit = jax.jit(_measures, static_argnames=("redundancy", "acceleration"))
+_measures_jit = stored_jit(_measures, static_argnames=("redundancy", "acceleration"))
 
 
 def evaluate(arm, actuation, q, inv_mass=0.0, mass=None, *, redundancy="min-norm"):

@@ -39,6 +39,7 @@ import jax.numpy as jnp
 import numpy as np
 import optax
 
+from .._cache import stored_jit
 from ..core import force_polytope_from_dynamics, polytope_support
 from ..core.internal import as_float_array, check_finite, pytree_dataclass
 from ..core.internal import linalg as la
@@ -212,7 +213,7 @@ def _signed(arm, actuation, q, objective, inv_mass, direction, redundancy, box):
     return s, s
 
 
-@functools.partial(jax.jit, static_argnames=("objective", "redundancy", "box"))
+@functools.partial(stored_jit, static_argnames=("objective", "redundancy", "box"))
 def _objective_chunk(arm, actuation, inv_mass, d, q, *, objective, redundancy, box):
     return jax.vmap(lambda q: _signed(arm, actuation, q, objective, inv_mass, d, redundancy, box))(q)
 
@@ -252,7 +253,7 @@ def _check_objective(arm, actuation, objective, direction, dtype):
     return (arm.actuation() if actuation is None else actuation), d / la.safe_norm(d)
 
 
-@functools.partial(jax.jit, static_argnames=("objective", "redundancy", "steps", "box"))
+@functools.partial(stored_jit, static_argnames=("objective", "redundancy", "steps", "box"))
 def _ascend(arm, actuation, q0, gap0, target, lo, hi, inv_mass, d, lr, *, objective, redundancy, steps, box):
     """Projected Adam from ``q0 (B, N)`` at ``target (B, 3)``: ``(best iterate, last iterate, NaN step)``."""
     dtype = q0.dtype

@@ -8,6 +8,7 @@ import jax.numpy as jnp
 import numpy as np
 import optax
 
+from .._cache import stored_jit
 from ..planar import posture_at_target, self_motion_posture
 from ..planar.internal import edge_posture
 from ._posture_objectives import group_value, sqrt_eps
@@ -75,7 +76,7 @@ def _probe_directions(p, dtype):
     return jnp.asarray(pts / np.linalg.norm(pts, axis=1, keepdims=True), dtype)
 
 
-@functools.partial(jax.jit, static_argnames=("group", "steps", "chart"))
+@functools.partial(stored_jit, static_argnames=("group", "steps", "chart"))
 def search(
     arm,
     actuation,

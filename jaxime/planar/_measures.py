@@ -2,10 +2,10 @@
 
 import functools
 
-import jax
 import jax.numpy as jnp
 import numpy as np
 
+from .._cache import stored_jit
 from ..core import (
     Actuation,
     acceleration_polytope_from_dynamics,
@@ -74,7 +74,7 @@ _MEASURES = {
 }
 
 
-@functools.partial(jax.jit, static_argnames=("measure", "options"))
+@functools.partial(stored_jit, static_argnames=("measure", "options"))
 def _measure(arm, actuation, q, qd, load, measure, options):
     # One program for the dynamics and the measure: no eager dispatch of the arm's small products.
     return _MEASURES[measure](dynamics(arm, q, qd), actuation, load, **dict(options))

@@ -1,13 +1,18 @@
 """Compiled programs per alignment: the commands' facet structure is built from the alignment in numpy.
 
 Every function here that builds commands or predictions for an actuation runs
-as one jit-compiled program per alignment (its bounds are traced), cached, so
-that actuator sets with the same alignment, and arms with the same number of
-links, share programs.
+as one jit-compiled program per alignment (its bounds are traced), cached (and
+kept on disk with the compilation cache on: ``stored_jit``), so that actuator
+sets with the same alignment, and arms with the same number of links, share
+programs.
 """
+
+import functools
 
 import jax
 import numpy as np
+
+from .._cache import stored_jit
 
 
 def _alignment(actuation):
@@ -49,7 +54,8 @@ def compiled(fn, actuation, **static):
         def run(arm, lower, upper, *args):
             return fn(arm, actuation.replace(lower=lower, upper=upper), *args, **static)
 
-        f = _COMPILED[key] = jax.jit(run)
+        # The program closes over the alignment and the actuator names: both name it on disk.
+        f = _COMPILED[key] = functools.partial(stored_jit(run).call, (key, jax.tree_util.tree_structure(actuation)))
     return f
 
 

@@ -40,6 +40,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from .._cache import stored_jit
 from ..core import Actuation
 from ..core.internal import pytree_dataclass
 from ..models import mjx_compat
@@ -191,7 +192,7 @@ def _clip_flags(ctrl, lo, hi):
     return xp.any((ctrl < lo - tol) | (ctrl > hi + tol), -1)
 
 
-@functools.partial(jax.jit, static_argnames=("n", "load_body", "acc_adr"))
+@functools.partial(stored_jit, static_argnames=("n", "load_body", "acc_adr"))
 def _load_kernel(mx, q, qd, ctrl, mass, lower, upper, *, n, load_body, acc_adr):
     mjx = mjx_compat.mjx()
 
@@ -324,7 +325,7 @@ def simulate_load_forces(
     return LoadForces(*(_unflatten(x, batch, size) for x in (force, acc, qacc, clipped)))
 
 
-@functools.partial(jax.jit, static_argnames=("n", "site", "end", "steps", "holds"))
+@functools.partial(stored_jit, static_argnames=("n", "site", "end", "steps", "holds"))
 def _sensor_kernel(mx, q, ctrl, lower, upper, anchor, *, n, site, end, steps, holds):
     mjx = mjx_compat.mjx()
 
