@@ -2,6 +2,7 @@
 
 The command line turns it on for every run; in Python it is one call,
 :func:`enable_compilation_cache`, and nothing in the library turns it on by itself.
+With it on, :class:`stored_jit` keeps jaxime's larger programs traced beside it too.
 """
 
 import contextlib
@@ -40,7 +41,9 @@ def enable_compilation_cache(path=None):
     (``jax_persistent_cache_min_compile_time_secs = 0``,
     ``jax_persistent_cache_min_entry_size_bytes = -1``). Call it once, before
     the first computation; it changes JAX's global configuration, for all of
-    JAX, not only jaxime. The command line calls it on every run.
+    JAX, not only jaxime. The command line calls it on every run. jaxime's
+    larger programs are then also kept traced, in the folder's ``programs``
+    (:class:`stored_jit`), so that a later process does not trace them either.
 
     Args:
       path: the cache folder (created if needed). Default: ``$JAXIME_CACHE_DIR``
