@@ -86,7 +86,8 @@ class stored_jit:  # noqa: N801 - used as jax.jit is, as a decorator
     source, jax's version, the backend and its devices, and runs it without
     tracing (its compilation is then JAX's cache hit); the first such call
     traces, exports and stores it. Called under a trace (inside your own
-    ``jit`` or ``grad``), with the cache off, or where a program cannot be
+    ``jit`` or ``grad``) or ``jax.disable_jit()``, with arrays spread over
+    several devices, with the cache off, or where a program cannot be
     exported, it is the plain ``jax.jit``.
 
     Use it as ``jax.jit``: ``@stored_jit`` or
@@ -139,7 +140,7 @@ def _stored(name, jitted, static_names, key, args, kwargs):
     static = {k: v for k, v in kwargs.items() if k in static_names}
     dynamic = {k: v for k, v in kwargs.items() if k not in static_names}
     leaves, tree = jax.tree_util.tree_flatten((args, dynamic))
-    if folder is None or any(isinstance(x, jax.core.Tracer) for x in leaves):
+    if folder is None or jax.config.jax_disable_jit or any(_not_stored(x, jax) for x in leaves):
         return jitted(*args, **kwargs)
     try:
         avals = [jax.typeof(x) for x in leaves]
@@ -179,6 +180,14 @@ def _stored(name, jitted, static_names, key, args, kwargs):
         _LOADED.pop(next(iter(_LOADED)))
     _LOADED[digest] = program
     return out
+
+
+def _not_stored(x, jax):
+    """A traced value (the caller's trace holds the program) or an array spread over several devices."""
+    if isinstance(x, jax.core.Tracer):
+        return True
+    sharding = getattr(x, "sharding", None)
+    return sharding is not None and len(sharding.device_set) > 1
 
 
 #: The stored programs' file ending (JAX's own cache files end in ``-cache`` and ``-atime``).

@@ -92,6 +92,12 @@ def test_under_a_trace_or_without_the_cache_it_is_the_plain_jit(folder, exports,
     traced_inside = len(exports)
     jax.jit(w_m)(jnp.asarray(q))
     assert len(exports) == traced_inside  # inside a jit: never exported
+    want = float(w_m(q))
+    traced_outside = len(exports)
+    with jax.disable_jit():  # eager, as asked: nothing compiled, nothing exported (a new shape)
+        both = _measure(arm, act, np.stack([q, q]), np.stack([qd, qd]), load, "ime", options).w_m
+    np.testing.assert_allclose(np.asarray(both), [want, want], rtol=1e-12)
+    assert len(exports) == traced_outside
     monkeypatch.setattr(_cache, "program_folder", lambda: None)
     monkeypatch.setattr(_cache, "_LOADED", {})
     before = sorted(folder.iterdir()) if folder.exists() else []
