@@ -5,6 +5,7 @@
 #   STAGE=bench   OUT=/tmp/out bash experiments/gpu_run.sh   # the benchmark at GPU sizes, then the cost profile
 #   STAGE=trace   OUT=/tmp/out bash experiments/gpu_run.sh   # each workload's kernels and their times (JAX's profiler)
 #   STAGE=profile OUT=/tmp/out bash experiments/gpu_run.sh   # Nsight Compute on each generic workload's kernels
+#   STAGE=versions VERSIONS=".gpu/v_base ." OUT=/tmp/out bash experiments/gpu_run.sh   # versions side by side
 #   SITE=none DEVICE=cpu STAGE=bench BENCH_ARGS=--quick OUT=/tmp/out bash experiments/gpu_run.sh   # a dry run on a CPU
 #
 # Packages the machine lacks (mujoco, mujoco-mjx, the test extra's models and peers) may be put in
@@ -64,6 +65,12 @@ bench)
 trace)
   timeout "$BENCH_TIMEOUT" $PY experiments/gpu_profile.py trace --json "$OUT/trace_$DEVICE.json" 2>&1 \
     | grep -v "Failed to import" | tee "$OUT/trace_$DEVICE.log"
+  ;;
+versions)
+  # Folders that each hold a jaxime package (git archive REV jaxime | tar -x -C .gpu/v_REV), alternating.
+  timeout "$BENCH_TIMEOUT" $PY experiments/versions_side_by_side.py ${VERSIONS:-.} --json "$OUT/versions_$DEVICE.json" \
+    --sizes "${VERSION_SIZES:-p2=268435456,p2s=268435456,ime2=268435456,ime3=56623104,ime3d=56623104,grad2=67108864,grad3=16777216}" \
+    ${VERSION_ARGS:-} 2>&1 | grep -v "Failed to import" | tee "$OUT/versions_$DEVICE.log"
   ;;
 profile)
   for w in ime3 ime3s grad2 grad3 poly3; do

@@ -787,17 +787,23 @@ def test_w_m_gradient_at_the_singular_square_mfe_matches_finite_differences_alon
 @pytest.mark.parametrize("n", [2, 3])
 def test_gradients_near_singular_postures_match_finite_differences(n):
     """1e-3 from the singularity, against the reference's central differences (step 1e-7, 1e-6 for
-    3 links, whose least-squares slice is noisier: its differences settle to ~1e-6 there)."""
+    3 links, whose least-squares slice is noisier: its differences settle to ~1e-6 there).
+
+    Beside 1e-5 relative, the differences' own rounding floor: 8 ulps of the value over the
+    step, ``8 eps |f| / (2 h)`` (the ``q1`` derivative, exactly 0, comes out at one such ulp:
+    5.6e-10 for the 2-link ``w_m``; the reference's rounding differs between CPUs).
+    """
     params, arm, rarm, a, lo, hi, act = _singular_case(n)
     q = _near(n, 1e-3)
+    h = 1e-7 if n == 2 else 1e-6
     for inv_mass in (0.0, 2.0):
         jq = _jacobian_at(n, params, a, lo, hi, q, np.full(4, inv_mass))["q"]
         for k in range(4):
             for i, name in enumerate(INDICES):
-                fd = helpers.central_difference(
-                    lambda x: _want(ref.dynamics(rarm, x), a, lo, hi, inv_mass)[name], q[k], 1e-7 if n == 2 else 1e-6
-                )
-                helpers.assert_close(jq[k, i], fd, 1e-5, err_msg=f"{name} at {q[k]}, inv_mass {inv_mass}")
+                f = lambda x: _want(ref.dynamics(rarm, x), a, lo, hi, inv_mass)[name]
+                fd = helpers.central_difference(f, q[k], h)
+                floor = 8 * np.finfo(float).eps * abs(f(q[k])) / (2 * h)
+                helpers.assert_close(jq[k, i], fd, 1e-5, atol=floor, err_msg=f"{name} at {q[k]}, inv_mass {inv_mass}")
 
 
 def _grad_case(n):
@@ -878,6 +884,25 @@ def _reference_load_values(n, redundancy, dyn, a, lo, hi, inv_mass):
         inradius = max(0.0, ref.polytope(dyn, a, lo, hi, inv_mass).margin(e.center))
         return np.array([e.w_v, e.w_m, e.w_r, inradius, e.w_v, e.w_m, e.w_r, inradius])
     return np.array([e.w_v, e.w_m, e.w_r, e.holding])
+
+
+def test_the_held_values_forward_pass_never_evaluates_the_finite_load_formulas():
+    """``with_load_derivative`` adds only ``d / d beta``: the finite-load formulas (here a ``sin``) are
+    traced where ``beta`` is differentiated, and nowhere else (not for the value, not for ``d / d x``)."""
+    from jaxime.core.internal import with_load_derivative
+
+    finite = lambda b, ops: jnp.sin(b * ops)
+    held = lambda x, b: with_load_derivative(x * x, finite, b, jnp.ones((), bool), x)
+    x, b = jnp.asarray(0.3), jnp.asarray(0.0)
+    assert "sin" not in str(jax.make_jaxpr(held)(x, b))
+    assert "sin" not in str(jax.make_jaxpr(jax.grad(held, 0))(x, b))
+    assert float(held(x, b)) == pytest.approx(0.09) and float(jax.grad(held, 0)(x, b)) == pytest.approx(0.6)
+    # d / d beta at 0: the finite formula's, cos(0) * x.
+    assert "sin" in str(jax.make_jaxpr(jax.grad(held, 1))(x, b)) or "cos" in str(
+        jax.make_jaxpr(jax.grad(held, 1))(x, b)
+    )
+    assert float(jax.grad(held, 1)(x, b)) == pytest.approx(0.3)
+    assert float(jax.jit(jax.grad(held, 1))(x, b)) == pytest.approx(0.3)
 
 
 LOAD_PATHS = [(2, "min-norm"), (3, "min-norm"), (3, "dynamic")]

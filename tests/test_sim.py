@@ -667,8 +667,10 @@ def test_joint_holds_carry_the_torque_a_command_leaves_to_the_null_space():
     rarm = _ref_arm(arm)
     lhs = np.concatenate([ref.jacobian(rarm, q).T, -np.eye(3)[:, :1]], 1)  # the hold's torque acts on the arm
     sol = np.linalg.solve(lhs, (ctrl @ np.asarray(act.alignment).T - ref.gravity_torque(rarm, q)).T).T
-    helpers.assert_close(out.force, sol[:, :2], rtol=1e-6)
-    helpers.assert_close(out.holding[:, 0], sol[:, 2], rtol=1e-6)
+    # The settled soft hold's accuracy after 200 steps: 1.1e-6 of the largest force on an AMD EPYC,
+    # under 1e-6 on an Intel Xeon (MuJoCo's solver rounds differently on each).
+    helpers.assert_close(out.force, sol[:, :2], rtol=2e-6)
+    helpers.assert_close(out.holding[:, 0], sol[:, 2], rtol=2e-6)
     assert np.abs(sol[:, 2]).max() > 0.1  # the dynamic reading's commands do need the hold
     np.testing.assert_allclose(np.asarray(out.holding)[:, 1:], 0, atol=1e-9)
 

@@ -149,9 +149,8 @@ def _square(dyn, ell, alpha, beta, gamma, scale):
     matrix = jnp.where(empty[..., None, None], jnp.inf, g0 / jnp.where(empty, 1, level)[..., None, None])
     shape = jnp.where(empty[..., None, None], 0, shape * level[..., None, None])
     sensor = _result(matrix, shape, sm.center, sm.bias, ell, indices, r2, empty)
-    sg = jax.lax.stop_gradient
-    finite = lambda b: _square_finite(square_map(sg(dyn), sg(ell.center), sg(alpha), b, sg(gamma)), sg(ell))
-    sensor = with_load_derivative(sensor, finite, beta, held & ~sm.singular)
+    finite = lambda b, ops: _square_finite(square_map(ops[0], ops[1].center, ops[2], b, ops[3]), ops[1])
+    sensor = with_load_derivative(sensor, finite, beta, held & ~sm.singular, (dyn, ell, alpha, gamma))
     return _pick(held, sensor, loads)
 
 
@@ -266,9 +265,19 @@ def _in_torque_units(ime, s, m):
 
 def nan_inputs(dyn, actuation, load):
     """``(...)`` bool: a NaN anywhere in the inputs of one batch entry (its outputs are made NaN)."""
+
     any_nan = lambda x, k: jnp.any(jnp.isnan(x), tuple(range(-k, 0))) if k else jnp.isnan(x)
-    leaves = ((dyn.jacobian, 2), (dyn.jdot_qd, 1), (dyn.mass_matrix, 2), (dyn.bias, 1), (dyn.gravity, 1))
-    leaves += ((actuation.alignment, 2), (actuation.lower, 1), (actuation.upper, 1), (load, 0))
+
+    def vector_nan(x):
+        # Elementwise ORs: of a vector that is a broadcast constant (gravity, or Jd qd and the bias
+        # at rest), XLA keeps a broadcast of a scalar, where a reduce is constant-folded over the grid.
+        x = jnp.isnan(x)
+        return functools.reduce(jnp.logical_or, (x[..., i] for i in range(x.shape[-1])))
+
+    leaves = ((dyn.jacobian, 2), (dyn.mass_matrix, 2), (actuation.alignment, 2), (actuation.lower, 1))
+    leaves += ((actuation.upper, 1), (load, 0)) + tuple(
+        (vector_nan(x), 0) for x in (dyn.jdot_qd, dyn.bias, dyn.gravity)
+    )
     return functools.reduce(jnp.logical_or, (any_nan(x, k) for x, k in leaves))
 
 

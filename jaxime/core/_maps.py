@@ -27,6 +27,8 @@ readings:
 For a square arm the two coincide (``Q = B^-1 S``).
 """
 
+import functools
+
 import jax
 import jax.numpy as jnp
 
@@ -67,27 +69,51 @@ def jacobian_singular(J):
     return det_w <= singular_tolerance(J) ** 2, det_w
 
 
-def with_load_derivative(held, finite, beta, active):
-    """``held`` (values at ``beta = 0``) given the derivative in ``beta`` of ``finite(beta)`` where ``active``.
+def with_load_derivative(held, finite, beta, active, operands):
+    """``held`` (values at ``beta = 0``) given the derivative in ``beta`` of ``finite(beta, operands)`` where ``active``.
 
     The held end point has formulas of its own, exact at singular postures, in
     which ``beta`` does not appear; the finite-load formulas are continuous at
     ``beta = 0`` away from singular postures, so their one-sided derivative is
-    the derivative there. ``finite`` must close over stop-gradient copies of
-    everything but ``beta``: the value is unchanged (the added step is exactly 0)
-    and only ``d / d beta`` is added. Integer and boolean leaves pass through.
+    the derivative there. ``finite`` closes over no arrays: what it reads is
+    ``operands`` (a pytree), whose derivative is not taken. The value is
+    ``held`` itself: ``finite`` is evaluated only where ``beta`` is
+    differentiated, and then only ``d / d beta`` is added. Integer and boolean
+    leaves pass through.
     """
-    inexact = lambda x: jnp.issubdtype(x.dtype, jnp.inexact)
-    step = jax.tree_util.tree_map(
-        lambda a, b: a - b if inexact(a) else a, finite(beta), finite(jax.lax.stop_gradient(beta))
-    )
+    step = _load_step(finite, beta, jax.lax.stop_gradient(operands))
 
     def add(v, d):
-        if not inexact(v):
+        if not _inexact(v):
             return v
         return v + jnp.where(active.reshape(active.shape + (1,) * (d.ndim - active.ndim)), d, 0)
 
     return jax.tree_util.tree_map(add, held, step)
+
+
+def _inexact(x):
+    return jnp.issubdtype(x.dtype, jnp.inexact)
+
+
+def _zeros_like_inexact(tree, dtype):
+    """Zeros shaped like ``tree``'s float leaves; scalar zeros of ``dtype`` for the others."""
+    zero = lambda x: jnp.zeros(x.shape, x.dtype) if _inexact(x) else jnp.zeros((), dtype)
+    return jax.tree_util.tree_map(zero, tree)
+
+
+# Zero, with the derivative of ``finite`` in ``beta``: the forward pass, and derivatives in
+# anything but ``beta``, never evaluate the finite-load formulas.
+@functools.partial(jax.custom_jvp, nondiff_argnums=(0,))
+def _load_step(finite, beta, operands):
+    return _zeros_like_inexact(jax.eval_shape(finite, beta, operands), beta.dtype)
+
+
+@_load_step.defjvp
+def _load_step_jvp(finite, primals, tangents):
+    (beta, operands), (beta_dot, _) = primals, tangents
+    out, out_dot = jax.jvp(lambda b: finite(b, operands), (beta,), (beta_dot,))
+    keep = lambda x, t: t if _inexact(x) else jnp.zeros((), beta.dtype)
+    return _zeros_like_inexact(out, beta.dtype), jax.tree_util.tree_map(keep, out, out_dot)
 
 
 @pytree_dataclass

@@ -18,7 +18,6 @@ actuator. Redundant arm:
 
 import functools
 
-import jax
 import jax.numpy as jnp
 
 from .._cache import stored_jit
@@ -66,15 +65,13 @@ def _square_polygon(sm, J, M, actuation, alpha, finite_only):
 def _square(dyn, actuation, alpha, beta, gamma):
     sm = square_map(dyn, act_lib.torque_center(actuation), alpha, beta, gamma, torque_ellipse(actuation).weight)
     poly = _square_polygon(sm, dyn.jacobian, dyn.mass_matrix, actuation, alpha, False)
-    sg = jax.lax.stop_gradient
 
-    def finite(b):
-        smf = square_map(
-            sg(dyn), act_lib.torque_center(sg(actuation)), sg(alpha), b, sg(gamma), sg(torque_ellipse(actuation).weight)
-        )
-        return _square_polygon(smf, sg(dyn.jacobian), sg(dyn.mass_matrix), sg(actuation), sg(alpha), True)
+    def finite(b, ops):
+        dyn, actuation, alpha, gamma = ops
+        smf = square_map(dyn, act_lib.torque_center(actuation), alpha, b, gamma, torque_ellipse(actuation).weight)
+        return _square_polygon(smf, dyn.jacobian, dyn.mass_matrix, actuation, alpha, True)
 
-    return with_load_derivative(poly, finite, beta, sm.held & ~sm.singular)
+    return with_load_derivative(poly, finite, beta, sm.held & ~sm.singular, (dyn, actuation, alpha, gamma))
 
 
 def _dynamic(dyn, actuation, alpha, beta, gamma):

@@ -38,7 +38,6 @@ one-sided one of the finite-load sets (:func:`~._maps.with_load_derivative`).
 
 import math
 
-import jax
 import jax.numpy as jnp
 import numpy as np
 
@@ -114,11 +113,10 @@ def _square_sets(dyn, actuation, alpha, beta, gamma, finite_only):
 
 def _square(dyn, actuation, alpha, beta, gamma):
     poly, sm = _square_sets(dyn, actuation, alpha, beta, gamma, False)
-    sg = jax.lax.stop_gradient
     # The held end point's sets do not involve beta: d/d inv_mass at 0 is the one-sided derivative
     # of the finite-load sets (continuous there away from singular postures), as in the plane.
-    finite = lambda b: _square_sets(sg(dyn), sg(actuation), sg(alpha), b, sg(gamma), True)[0]
-    return with_load_derivative(poly, finite, beta, sm.held & ~sm.singular)
+    finite = lambda b, ops: _square_sets(*ops[:3], b, ops[3], True)[0]
+    return with_load_derivative(poly, finite, beta, sm.held & ~sm.singular, (dyn, actuation, alpha, gamma))
 
 
 def _min_norm(dyn, actuation, alpha, beta, gamma, box):

@@ -210,12 +210,11 @@ def _planar2_jit(arm, actuation, q, beta, weighting):
 
     (w_v, w_m, w_r, sigma1, sigma2, inradius), abs_j = values(k, q2, beta, beta == 0)
     # At the held end point, d / d inv_mass is the finite-load formulas' one-sided derivative.
-    sg = jax.lax.stop_gradient
     active = (beta == 0) & (abs_j > 0)
     # Inactive entries evaluate the finite-load formulas at beta = 1, where they are finite.
-    finite = lambda b: values(sg(k), sg(q2), jnp.where(active, b, 1), jnp.zeros_like(b, bool))[0]
+    finite = lambda b, ops: values(ops[0], ops[1], jnp.where(ops[2], b, 1), jnp.zeros_like(b, bool))[0]
     w_v, w_m, w_r, sigma1, sigma2, inradius = with_load_derivative(
-        (w_v, w_m, w_r, sigma1, sigma2, inradius), finite, beta, active
+        (w_v, w_m, w_r, sigma1, sigma2, inradius), finite, beta, active, (k, q2, active)
     )
     f = torque / length  # the unit of force
     w_v, w_m, inradius, sigma1, sigma2 = w_v * f * f, w_m * f, inradius * f, sigma1 / f, sigma2 / f
