@@ -23,7 +23,7 @@ import sys
 
 WORKLOADS = ("p2", "p2s", "ime2", "ime3", "ime3d", "grad2", "grad3")
 
-# The child: one workload, one version (the one on its PYTHONPATH). Sizes: name -> count.
+# The child: one workload (argv: name, postures, repeats) on the version first on its PYTHONPATH.
 CHILD = r"""
 import json, re, sys, time
 import numpy as np
@@ -128,7 +128,7 @@ def main(argv=None):
                 print(f"{name} {v}: failed\n{run.stderr[-2000:]}", file=sys.stderr)
                 continue
             row = dict(json.loads(found[0]), version=v)
-            if not row["module"].startswith(os.path.abspath(v)):
+            if not os.path.realpath(row["module"]).startswith(os.path.realpath(v) + os.sep):
                 raise SystemExit(f"versions: {v!r} imported jaxime from {row['module']}")
             rows.append(row)
             print(
