@@ -898,9 +898,7 @@ def test_the_held_values_forward_pass_never_evaluates_the_finite_load_formulas()
     assert "sin" not in str(jax.make_jaxpr(jax.grad(held, 0))(x, b))
     assert float(held(x, b)) == pytest.approx(0.09) and float(jax.grad(held, 0)(x, b)) == pytest.approx(0.6)
     # d / d beta at 0: the finite formula's, cos(0) * x.
-    assert "sin" in str(jax.make_jaxpr(jax.grad(held, 1))(x, b)) or "cos" in str(
-        jax.make_jaxpr(jax.grad(held, 1))(x, b)
-    )
+    assert "cos" in str(jax.make_jaxpr(jax.grad(held, 1))(x, b))
     assert float(jax.grad(held, 1)(x, b)) == pytest.approx(0.3)
     assert float(jax.jit(jax.grad(held, 1))(x, b)) == pytest.approx(0.3)
 
