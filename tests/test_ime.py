@@ -560,6 +560,28 @@ def test_singular_posture_with_a_finite_load_gives_zero_indices(n):
         np.testing.assert_array_equal(np.asarray(res.sigma)[:, 0], np.inf)
 
 
+def test_singular_redundant_posture_in_the_dynamic_reading_gives_a_flat_ellipse():
+    """``B = J M^-1`` loses rank with ``J``: with a finite load (and for the DME) the image of the torque
+    ellipse is a segment, so ``w_v = w_m = w_r = 0`` and ``sigma_1 = inf`` exactly, not round-off."""
+    _, arm, _, _, _, _, act = _singular_case(3)
+    qs = jnp.asarray(SINGULAR[3])
+    qd = jnp.asarray(np.random.default_rng(6).normal(size=SINGULAR[3].shape) * 0.3)
+    for res in (
+        jaxime.extended_ime(arm, act, qs, qd, jnp.asarray([2.0, 0.01, 1e-6, 50.0]), redundancy="dynamic"),
+        jaxime.extended_ime_acceleration(arm, act, qs, qd, jnp.asarray([0.0, 3.0, 1e-6, 50.0]), redundancy="dynamic"),
+    ):
+        _no_nan(res)
+        for f in INDICES:
+            np.testing.assert_array_equal(np.asarray(getattr(res, f)), 0.0, err_msg=f)
+        np.testing.assert_array_equal(np.asarray(res.sigma)[:, 0], np.inf)
+    # 1e-4 rad away the ellipse is thin but not flat: the limit is approached, not imposed.
+    near = jaxime.extended_ime(arm, act, qs + 1e-4, qd, 2.0, redundancy="dynamic")
+    assert np.all(np.asarray(near.w_m) > 0) and np.all(
+        np.asarray(near.w_m)
+        < 1e-2 * np.asarray(jaxime.extended_ime(arm, act, qs + 0.5, qd, 2.0, redundancy="dynamic").w_m)
+    )
+
+
 def test_singular_square_posture_of_the_mfe_is_the_slice_by_the_torque_line():
     """inv_mass = 0 at a stretched or folded 2-link arm: ``J^T`` has rank 1, the torques the arm can put
     into the task form a line, and the ellipse is the exact slice of the torque ellipse by it

@@ -164,7 +164,7 @@ def _min_norm(dyn, ell, alpha, beta, gamma, scale):
     """
     mn = min_norm_map(dyn, alpha, beta, gamma)
     m, n = dyn.jacobian.shape[-2:]
-    qs = jnp.max(jnp.abs(mn.Q), (-1, -2))
+    qs = la.max_abs(mn.Q, (-1, -2))
     qs = jnp.where(qs > 0, qs, 1)
     Q, E = mn.Q / qs[..., None, None], ell.weight
     g = la.mm(la.mm(la.mT(Q), E), Q)
@@ -209,10 +209,11 @@ def _dynamic(dyn, ell, alpha, beta, gamma):
     W = 0.5 * (W + la.mT(W))
     det_s, adj_s = la.det(S), la.adj(S)
     held = beta == 0
-    # Finite loads: shape S^-1 W S^-1, finite at every posture (S >= beta I).
+    # Finite loads: shape S^-1 W S^-1, finite at every posture (S >= beta I). At a singular posture
+    # B = J M^-1 loses rank and the ellipse is flat: its area is exactly 0, not det(W)'s round-off.
     det_sl = jnp.where(held, 1, det_s)
     sig = la.quad(adj_s, W) / (det_sl**2)[..., None, None]
-    det_sig = la.det(W) / det_sl**2
+    det_sig = jnp.where(dm.singular & ~held, 0, la.det(W) / det_sl**2)
     loads = _indices_from_shape(sig, det_sig)
     # Held end point: matrix S W^-1 S, finite at every posture; at a singular one W is singular
     # along S's null space, which S removes: a tiny ridge keeps W invertible there.
@@ -266,7 +267,15 @@ def _in_torque_units(ime, s, m):
 def nan_inputs(dyn, actuation, load):
     """``(...)`` bool: a NaN anywhere in the inputs of one batch entry (its outputs are made NaN)."""
 
-    any_nan = lambda x, k: jnp.any(jnp.isnan(x), tuple(range(-k, 0))) if k else jnp.isnan(x)
+    def any_nan(x, k):
+        x = jnp.isnan(x)
+        if k == 2:
+            x = x.reshape(x.shape[:-2] + (-1,))
+        if k == 0:
+            return x
+        if x.shape[-1] > 16:
+            return jnp.any(x, -1)
+        return functools.reduce(jnp.logical_or, (x[..., i] for i in range(x.shape[-1])))
 
     def vector_nan(x):
         # Elementwise ORs: of a vector that is a broadcast constant (gravity, or Jd qd and the bias

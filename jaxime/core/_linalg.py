@@ -41,6 +41,19 @@ def sum_last(x):
     return out
 
 
+def max_abs(x, axes=(-1,)):
+    """``max |x|`` over small trailing ``axes`` (``(-1,)`` or ``(-1, -2)``), unrolled like :func:`sum_last`.
+
+    A reduction over a tiny axis is a kernel of its own on a GPU; a chain of ``maximum`` fuses.
+    """
+    x = jnp.abs(x)
+    if len(axes) == 2:
+        x = x.reshape(x.shape[:-2] + (x.shape[-2] * x.shape[-1],))
+    if x.shape[-1] > 16:
+        return jnp.max(x, -1)
+    return functools.reduce(jnp.maximum, (x[..., k] for k in range(x.shape[-1])))
+
+
 def mT(a):
     """Transpose of the last two axes."""
     return jnp.swapaxes(a, -1, -2)
@@ -116,7 +129,7 @@ def inv(a):
     overflows nor underflows whatever the units.
     """
     n = a.shape[-1]
-    s = jnp.max(jnp.abs(a), (-1, -2))
+    s = max_abs(a, (-1, -2))
     s = jnp.where(s > 0, s, 1)[..., None, None]
     a = a / s
     if n <= 3:
@@ -268,7 +281,7 @@ def solve_spd(a, b):
     n = a.shape[-1]
     if n <= 3:
         return mm(inv(a), b)
-    s = jnp.max(jnp.abs(a), (-1, -2))
+    s = max_abs(a, (-1, -2))
     s = jnp.where(s > 0, s, 1)[..., None, None]
     a, b = a / s, b / s
     if n > 8:
@@ -311,7 +324,7 @@ def weighted_least_squares_many(x, zs, e, tol):
     """
     m = x.shape[-1]
     # Columns and right-hand side in units of their largest entries: no square over- or underflows.
-    big = lambda v: jnp.where(jnp.max(jnp.abs(v), -1) > 0, jnp.max(jnp.abs(v), -1), 1)
+    big = lambda v: (lambda s: jnp.where(s > 0, s, 1))(max_abs(v))
     col_scale = jnp.stack([big(x[..., :, k]) for k in range(m)], -1)
     x = x / col_scale[..., None, :]
     dot = lambda u, v: sum_last(u * mv(e, v))
