@@ -13,6 +13,9 @@ Workloads (float32; the arms of ``experiments/benchmark.py``):
   ime2, ime3, ime3d: ``extended_ime``, 2 links, and 3 links with 6 actuators in the min-norm
   and the dynamic reading;
   grad2, grad3: ``jax.grad`` of the summed ``w_m`` through ``extended_ime``.
+
+``--hlo DIR`` keeps each compiled program's optimised HLO (``DIR/WORKLOAD_VERSION.hlo.txt``): on a
+GPU, its fusions are the kernels.
 """
 
 import argparse
@@ -30,7 +33,7 @@ import numpy as np
 import jax, jax.numpy as jnp
 import jaxime
 
-name, size, repeat = sys.argv[1], int(sys.argv[2]), int(sys.argv[3])
+name, size, repeat, hlo = sys.argv[1], int(sys.argv[2]), int(sys.argv[3]), sys.argv[4]
 dt = jnp.float32
 axes = lambda n: jnp.asarray(-np.pi + 2 * np.pi / n * (np.arange(n) + 0.5), dt)
 grid = lambda *a: jnp.stack(jnp.meshgrid(*a, indexing="ij"), -1)
@@ -72,6 +75,9 @@ compile_s = time.perf_counter() - t0
 cost = compiled.cost_analysis()
 cost = cost[0] if isinstance(cost, (list, tuple)) else cost
 text = compiled.as_text()
+if hlo:
+    with open(hlo, "w") as f:
+        f.write(text)
 jax.block_until_ready(compiled(*args))
 times = []
 for _ in range(repeat):
@@ -106,6 +112,7 @@ def main(argv=None):
     p.add_argument("--sizes", default="", help="NAME=COUNT,... postures per workload")
     p.add_argument("--repeat", type=int, default=5)
     p.add_argument("--json", help="write the rows here")
+    p.add_argument("--hlo", metavar="DIR", help="write each compiled program's optimised HLO here")
     args = p.parse_args(argv)
     for v in args.versions:
         if not os.path.isfile(os.path.join(v, "jaxime", "__init__.py")):
@@ -120,7 +127,12 @@ def main(argv=None):
         for v in args.versions:
             path = os.pathsep.join(filter(None, (os.path.abspath(v), os.environ.get("PYTHONPATH"))))
             env = dict(os.environ, PYTHONPATH=path)
-            cmd = [sys.executable, "-c", CHILD, name, str(sizes[name]), str(args.repeat)]
+            hlo = ""
+            if args.hlo:
+                os.makedirs(args.hlo, exist_ok=True)
+                tag = os.path.basename(os.path.normpath(os.path.abspath(v)))
+                hlo = os.path.abspath(os.path.join(args.hlo, f"{name}_{tag}.hlo.txt"))
+            cmd = [sys.executable, "-c", CHILD, name, str(sizes[name]), str(args.repeat), hlo]
             # Run from the version's folder: ``-c`` puts the working directory first on the path.
             run = subprocess.run(cmd, env=env, cwd=v, capture_output=True, text=True)
             found = [line[4:] for line in run.stdout.splitlines() if line.startswith("ROW ")]

@@ -4,6 +4,8 @@ Not part of the front door: names here may change between minor versions.
 
 - :mod:`linalg`: small-matrix algebra as fused elementwise arithmetic
   (``mm``, ``mv``, ``det``, ``adj``, ``inv``, ``solve_spd``, ``safe_sqrt``, ``safe_div``, ...).
+- :func:`elementwise_call`: a function written for one posture's small matrices, evaluated
+  over a whole batch as flat elementwise arithmetic (:class:`Unsupported` where it cannot be).
 - pytree dataclasses: :func:`pytree_dataclass`, :func:`static_field`.
 - argument checks that name the argument: ``as_float_array``, ``check_shape``,
   ``check_finite``, ``check_positive``, ``check_nonnegative``, ``is_concrete``.
@@ -23,6 +25,7 @@ from ._actuation import (
     support_offsets,
 )
 from ._dynamics import READINGS, check_dynamics, check_reading, held_end_point, load_parameter
+from ._elementwise import Unsupported, elementwise_call
 from ._ime import nan_inputs, propagate_nan
 from ._maps import jacobian_singular, singular_cutoff, singular_tolerance, with_load_derivative
 from ._polygon import halfplane_polygon, unit, zonogon_preimage
@@ -31,6 +34,7 @@ from ._validate import as_float_array, check_finite, check_nonnegative, check_po
 
 __all__ = [
     "READINGS",
+    "Unsupported",
     "WEIGHTINGS",
     "as_float_array",
     "check_dynamics",
@@ -40,6 +44,7 @@ __all__ = [
     "check_reading",
     "check_shape",
     "check_weighting",
+    "elementwise_call",
     "generator_scale",
     "half_range",
     "halfplane_polygon",

@@ -2,6 +2,7 @@
 
 import functools
 
+import jax
 import jax.numpy as jnp
 import numpy as np
 
@@ -13,7 +14,7 @@ from ..core import (
     extended_ime_from_dynamics,
     force_polytope_from_dynamics,
 )
-from ..core.internal import as_float_array, check_finite, is_concrete, load_parameter
+from ..core.internal import Unsupported, as_float_array, check_finite, elementwise_call, is_concrete, load_parameter
 from ._arm import PlanarArm, dynamics
 
 
@@ -74,10 +75,25 @@ _MEASURES = {
 }
 
 
+#: The measures evaluated as one flat elementwise program over the batch (see :func:`elementwise_call`).
+_FLAT = ("ime", "ime_acceleration")
+
+
 @functools.partial(stored_jit, static_argnames=("measure", "options"))
 def _measure(arm, actuation, q, qd, load, measure, options):
     # One program for the dynamics and the measure: no eager dispatch of the arm's small products.
-    return _MEASURES[measure](dynamics(arm, q, qd), actuation, load, **dict(options))
+    def run(arm, actuation, q, qd, load):
+        return _MEASURES[measure](dynamics(arm, q, qd), actuation, load, **dict(options))
+
+    args = (arm, actuation, q, qd, load)
+    if measure in _FLAT:
+        n_arm = len(jax.tree_util.tree_leaves(arm))
+        cores = (1,) * n_arm + (2, 1, 1, 1) + ((1,) if qd is not None else ()) + (0,)
+        try:
+            return elementwise_call(run, args, cores)
+        except Unsupported:
+            pass
+    return run(*args)
 
 
 def arm_measure(measure, arm, actuation, q, qd, load, load_name, check, **options):

@@ -1,0 +1,309 @@
+"""One posture's small-matrix program, evaluated over a whole batch as flat elementwise arithmetic.
+
+The measures are written for arrays with leading batch axes and small trailing matrix axes.
+On a GPU, XLA turns every reduction over a tiny axis, and every broadcast whose derivative is
+one, into a kernel of its own, and the batch's intermediates travel through memory between
+them. :func:`elementwise_call` traces the function for a single entry (no batch axes), then
+evaluates that program with every array held as a grid of batch-shaped arrays, one per matrix
+entry: each primitive becomes a handful of elementwise operations on whole batches, and data
+movement (slices, transposes, broadcasts, gathers with constant indices) becomes bookkeeping.
+XLA then sees one elementwise graph per batch, which it fuses into few kernels.
+
+Only the values are computed this way: derivatives are those of the function on the batched
+arrays (:func:`elementwise_call` says why).
+"""
+
+import contextlib
+import functools
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from jax import lax
+from jax.extend import core as jcore
+
+#: Primitives that act entry by entry (operands of one shape, or scalars).
+_ELEMENTWISE = frozenset(
+    "abs acos acosh add add_any and asin asinh atan atan2 atanh cbrt ceil clamp conj convert_element_type copy copy_p "
+    "cos cosh digamma div eq erf erf_inv erfc exp exp2 expm1 floor ge gt imag integer_pow is_finite le lgamma "
+    "log log1p logistic lt max min mul ne neg nextafter not or pow real reduce_precision rem round rsqrt "
+    "select_n sign sin sinh sqrt square stop_gradient sub tan tanh xor".split()
+)
+_REDUCERS = {
+    "reduce_sum": lax.add,
+    "reduce_max": lax.max,
+    "reduce_min": lax.min,
+    "reduce_prod": lax.mul,
+    "reduce_or": lax.bitwise_or,
+    "reduce_and": lax.bitwise_and,
+}
+_CALLS = frozenset(
+    ("pjit", "jit", "closed_call", "core_call", "remat", "checkpoint", "custom_jvp_call", "custom_vjp_call")
+)
+
+
+class Unsupported(NotImplementedError):
+    """The program holds an operation that has no entry-by-entry form here (a loop, a decomposition)."""
+
+
+def _grid(x):
+    """A constant (literal, numpy or concrete array) as a grid of 0-d entries."""
+    x = np.asarray(x)
+    g = np.empty(x.shape, object)
+    for idx in np.ndindex(x.shape):
+        g[idx] = x[idx]
+    return g
+
+
+def _common(entries):
+    """The entries broadcast to one shape (lax's elementwise primitives take equal shapes)."""
+    shapes = [np.shape(e) for e in entries]
+    shape = np.broadcast_shapes(*shapes)
+    return [e if s == shape else jnp.broadcast_to(e, shape) for e, s in zip(entries, shapes, strict=True)]
+
+
+def _elementwise(prim, params, grids):
+    shape = np.broadcast_shapes(*(g.shape for g in grids))
+    grids = [np.broadcast_to(g, shape) for g in grids]
+    out = np.empty(shape, object)
+    for idx in np.ndindex(shape):
+        out[idx] = prim.bind(*_common([g[idx] for g in grids]), **params)
+    return out
+
+
+def _reduce(fn, grid, axes):
+    keep = [a for a in range(grid.ndim) if a not in axes]
+    moved = np.transpose(grid, keep + list(axes)).reshape(tuple(grid.shape[a] for a in keep) + (-1,))
+    out = np.empty(moved.shape[:-1], object)
+    for idx in np.ndindex(out.shape):
+        out[idx] = functools.reduce(lambda a, b: fn(*_common([a, b])), moved[idx])
+    return out
+
+
+def _arg_reduce(grid, axes, index_dtype, better):
+    (axis,) = axes
+    moved = np.moveaxis(grid, axis, -1)
+    out = np.empty(moved.shape[:-1], object)
+    for idx in np.ndindex(out.shape):
+        best, arg = moved[idx][0], np.asarray(0, index_dtype)
+        for k, v in enumerate(moved[idx][1:], 1):
+            v, best_b = _common([v, best])
+            take = better(v, best_b) | (jnp.isnan(v) & ~jnp.isnan(best_b))
+            best = jnp.where(take, v, best_b)
+            arg = jnp.where(take, np.asarray(k, index_dtype), arg)
+        out[idx] = arg
+    return out
+
+
+def _dot_general(lhs, rhs, dimension_numbers, preferred_element_type=None, **_):
+    (lc, rc), (lb, rb) = dimension_numbers
+    lf = [a for a in range(lhs.ndim) if a not in lc and a not in lb]
+    rf = [a for a in range(rhs.ndim) if a not in rc and a not in rb]
+    L = np.transpose(lhs, list(lb) + lf + list(lc))
+    R = np.transpose(rhs, list(rb) + rf + list(rc))
+    nb, k = len(lb), int(np.prod([lhs.shape[a] for a in lc], dtype=int))
+    L = L.reshape(L.shape[: nb + len(lf)] + (k,))
+    R = R.reshape(R.shape[: nb + len(rf)] + (k,))
+    out_shape = L.shape[:nb] + L.shape[nb:-1] + R.shape[nb:-1]
+    out = np.empty(out_shape, object)
+    for idx in np.ndindex(out_shape):
+        b, i, j = idx[:nb], idx[nb : nb + len(lf)], idx[nb + len(lf) :]
+        terms = [lax.mul(*_common([L[b + i + (t,)], R[b + j + (t,)]])) for t in range(k)]
+        acc = functools.reduce(lambda a, c: lax.add(*_common([a, c])), terms)
+        if preferred_element_type is not None:
+            acc = lax.convert_element_type(acc, preferred_element_type)
+        out[idx] = acc
+    return out
+
+
+def _moved(prim, params, grids):
+    """Data movement by any primitive: applied to the entries' indices, which say where each goes.
+
+    Every operand but the first must be a constant (an index, not data); ``pad``'s padding value
+    is data, and gets the index after the operand's.
+    """
+    data, rest = grids[0], grids[1:]
+    if prim.name == "pad":
+        flat = list(data.ravel()) + [rest[0][()]]
+        ids = np.arange(data.size + 1, dtype=np.int32)
+        operands = (ids[:-1].reshape(data.shape), ids[-1])
+    else:
+        flat = list(data.ravel())
+        consts = []
+        for g in rest:
+            # An index is a constant of the program: one value for the whole batch, known now.
+            known = lambda e: not isinstance(e, jax.core.Tracer) and np.ndim(e) == 0
+            vals = [np.asarray(e) if known(e) else None for e in g.ravel()]
+            if any(v is None for v in vals):
+                raise Unsupported(f"{prim.name} with indices that depend on the data")
+            consts.append(np.array(vals).reshape(g.shape) if vals else np.zeros(g.shape))
+        operands = (np.arange(data.size, dtype=np.int32).reshape(data.shape), *consts)
+    with jax.ensure_compile_time_eval():
+        where = np.asarray(prim.bind(*(jnp.asarray(o) for o in operands), **params))
+    out = np.empty(where.shape, object)
+    for idx in np.ndindex(where.shape):
+        out[idx] = flat[int(where[idx])]
+    return out
+
+
+def _structural(name, params, grids):
+    g = grids[0]
+    if name == "broadcast_in_dim":
+        shape, dims = params["shape"], params["broadcast_dimensions"]
+        expanded = g.reshape(tuple(g.shape[dims.index(a)] if a in dims else 1 for a in range(len(shape))))
+        return np.broadcast_to(expanded, shape)
+    if name == "reshape":
+        return g.reshape(params["new_sizes"])
+    if name == "squeeze":
+        return g.reshape(tuple(s for a, s in enumerate(g.shape) if a not in params["dimensions"]))
+    if name == "expand_dims":
+        return np.expand_dims(g, params["dimensions"])
+    if name == "transpose":
+        return np.transpose(g, params["permutation"])
+    if name == "slice":
+        strides = params["strides"] or (1,) * g.ndim
+        return g[
+            tuple(
+                slice(a, b, s)
+                for a, b, s in zip(params["start_indices"], params["limit_indices"], strides, strict=True)
+            )
+        ]
+    if name == "concatenate":
+        return np.concatenate(grids, params["dimension"])
+    if name == "rev":
+        return np.flip(g, params["dimensions"])
+    if name == "stack":
+        return np.stack(grids, params["axis"])
+    return None
+
+
+def _structural_many(name, params, grids):
+    """Data movement with several results, or ``None``."""
+    g = grids[0]
+    if name == "split":
+        cuts = np.cumsum([int(s) for s in params["sizes"]])[:-1]
+        return np.split(g, cuts, params["axis"])
+    if name == "unstack":
+        return [np.take(g, i, params["axis"]) for i in range(g.shape[params["axis"]])]
+    return None
+
+
+def _index_math(eqn, grids):
+    """Integer or boolean arithmetic on constants: done now, so that a gather can read its indices."""
+    ints = lambda v: not jnp.issubdtype(v.aval.dtype, jnp.inexact)
+    return all(ints(v) for v in (*eqn.invars, *eqn.outvars)) and all(
+        not isinstance(e, jax.core.Tracer) for g in grids for e in g.ravel()
+    )
+
+
+def _eval(jaxpr, consts, args):
+    env = {}
+    read = lambda v: _grid(v.val) if isinstance(v, jcore.Literal) else env[v]
+    for v, c in zip(jaxpr.constvars, consts, strict=True):
+        env[v] = c if isinstance(c, np.ndarray) and c.dtype == object else _grid(c)
+    for v, a in zip(jaxpr.invars, args, strict=True):
+        env[v] = a
+    for eqn in jaxpr.eqns:
+        name, params = eqn.primitive.name, eqn.params
+        grids = [read(v) for v in eqn.invars]
+        # Constants stay constants (an index computed in the program is read by a gather later).
+        with jax.ensure_compile_time_eval() if _index_math(eqn, grids) else contextlib.nullcontext():
+            outs = _apply(eqn, name, params, grids)
+        for v, o in zip(eqn.outvars, outs, strict=True):
+            env[v] = o
+    return [read(v) for v in jaxpr.outvars]
+
+
+def _apply(eqn, name, params, grids):
+    if not grids:  # iota and the like: a constant
+        with jax.ensure_compile_time_eval():
+            out = eqn.primitive.bind(**params)
+        return [_grid(o) for o in out] if eqn.primitive.multiple_results else [_grid(out)]
+    if True:
+        if name in _ELEMENTWISE:
+            outs = [_elementwise(eqn.primitive, params, grids)]
+        elif name in _REDUCERS:
+            outs = [_reduce(_REDUCERS[name], grids[0], tuple(params["axes"]))]
+        elif name in ("argmax", "argmin"):
+            better = lax.gt if name == "argmax" else lax.lt
+            outs = [_arg_reduce(grids[0], tuple(params["axes"]), params["index_dtype"], better)]
+        elif name == "dot_general":
+            outs = [_dot_general(*grids, **params)]
+        elif name in _CALLS:
+            inner = params.get("jaxpr") or params.get("call_jaxpr") or params.get("fun_jaxpr")
+            if inner is None:
+                raise Unsupported(name)
+            closed = inner if hasattr(inner, "consts") else jcore.ClosedJaxpr(inner, ())
+            outs = _eval(closed.jaxpr, closed.consts, grids)
+        elif (out := _structural(name, params, grids)) is not None:
+            outs = [out]
+        elif (many := _structural_many(name, params, grids)) is not None:
+            outs = many
+        elif name in ("gather", "pad", "dynamic_slice"):
+            outs = [_moved(eqn.primitive, params, grids)]
+        else:
+            raise Unsupported(f"no entry-by-entry form for the primitive {name!r}")
+    return outs
+
+
+def _split(x, core):
+    """``x (batch..., *core)`` as a grid of shape ``core`` whose entries are ``x[..., idx]``."""
+    shape = x.shape[x.ndim - core :]
+    g = np.empty(shape, object)
+    for idx in np.ndindex(shape):
+        g[idx] = x[(Ellipsis, *idx)]
+    return g
+
+
+def _join(g, batch, dtype):
+    """The grid's entries as one array ``(*batch, *grid.shape)``."""
+    if dtype == jax.dtypes.float0:  # the tangent of a bool or integer output
+        return np.zeros(batch + g.shape, dtype)
+    flat = [jnp.broadcast_to(jnp.asarray(e, dtype), batch) for e in g.ravel()]
+    if not flat:
+        return jnp.zeros(batch + g.shape, dtype)
+    return jnp.stack(flat, -1).reshape(batch + g.shape)
+
+
+def _run(fn, leaves, cores):
+    batch = np.broadcast_shapes(*(x.shape[: x.ndim - k] for x, k in zip(leaves, cores, strict=True)))
+    avals = [jax.ShapeDtypeStruct(x.shape[x.ndim - k :], x.dtype) for x, k in zip(leaves, cores, strict=True)]
+    closed, out_shapes = jax.make_jaxpr(fn, return_shape=True)(*avals)
+    outs = _eval(closed.jaxpr, closed.consts, [_split(x, k) for x, k in zip(leaves, cores, strict=True)])
+    flat_shapes, tree = jax.tree_util.tree_flatten(out_shapes)
+    return tree, [_join(g, tuple(batch), s.dtype) for g, s in zip(outs, flat_shapes, strict=True)]
+
+
+def elementwise_call(fn, args, cores):
+    """``fn(*args)`` over the batch as one flat elementwise program (see the module's notes).
+
+    Its derivatives are those of ``fn`` applied to the batched arrays as they are: the flat form of a
+    reverse-mode derivative, where every intermediate feeds many others, leads XLA:CPU's fusion to
+    recompute shared intermediates without bound.
+
+    Args:
+      fn: a function written for arrays with leading batch axes (the batch may be empty), made of
+        primitives that act entry by entry or move data by constant indices; a loop or a
+        decomposition raises :class:`Unsupported` while tracing.
+      args: a tuple of pytrees of arrays ``(*batch_i, *core_i)``: each leaf's leading axes are its
+        batch axes, which broadcast together.
+      cores: one int per leaf of ``args`` (in ``jax.tree_util.tree_leaves`` order), the number of
+        its trailing per-entry axes.
+
+    Returns:
+      ``fn(*args)``: its output tree, each leaf ``(*batch, *out_core)``.
+    """
+    leaves, in_tree = jax.tree_util.tree_flatten(args)
+    leaves = [x if hasattr(x, "shape") else jnp.asarray(x) for x in leaves]  # Python scalars
+    cores = tuple(cores)
+    if len(cores) != len(leaves):
+        raise ValueError(f"cores: expected one per leaf ({len(leaves)}), got {len(cores)}")
+    whole = lambda *xs: fn(*jax.tree_util.tree_unflatten(in_tree, xs))
+
+    @jax.custom_jvp
+    def run(*xs):
+        tree, outs = _run(whole, xs, cores)
+        return jax.tree_util.tree_unflatten(tree, outs)
+
+    run.defjvp(lambda primals, tangents: jax.jvp(whole, primals, tangents))
+    return run(*leaves)

@@ -1,0 +1,150 @@
+"""One entry's small-matrix program evaluated over a batch as flat elementwise arithmetic.
+
+``elementwise_call(fn, args, cores)`` must give what ``fn(*args)`` gives on the batched arrays,
+for every kind of primitive the measures use (elementwise arithmetic, reductions over small
+axes, products, data movement with constant indices), with the batch axes of its arguments
+broadcast together; its program holds no reduction over the batch's small axes (the reason it
+exists); its derivatives are those of ``fn``; and what it cannot flatten it refuses by name.
+"""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+from jax import lax
+
+import jaxime
+from jaxime.core.internal import Unsupported, elementwise_call
+
+
+def _everything(a, v, s):
+    """A bit of each primitive family, on ``a (..., 3, 3)``, ``v (..., 3)``, ``s (...)``."""
+    batch = jnp.broadcast_shapes(a.shape[:-2], v.shape[:-1], s.shape)
+    a, v, s = jnp.broadcast_to(a, batch + (3, 3)), jnp.broadcast_to(v, batch + (3,)), jnp.broadcast_to(s, batch)
+    sym = a @ jnp.swapaxes(a, -1, -2) + jnp.eye(3)
+    w = jnp.einsum("...ij,...j->...i", sym, v)  # dot_general
+    rows = a[..., np.array([2, 0, 1]), :]  # gather with constant indices
+    red = jnp.max(jnp.abs(a), (-1, -2)) + jnp.sum(v, -1) - jnp.min(w, -1)
+    arg = jnp.argmax(w, -1).astype(a.dtype)
+    padded = jnp.pad(v, [(0, 0)] * (v.ndim - 1) + [(1, 2)], constant_values=0.5)
+    flip = jnp.flip(v, -1)[..., ::-1] * jnp.flip(v, -1)
+    stacked = jnp.stack([jnp.sin(s), jnp.cos(s) * red, jnp.where(s > 0, jnp.sqrt(jnp.abs(s)), -s)], -1)
+    split = jnp.split(rows, 3, -2)[1][..., 0, :]
+    big = jnp.any(a > 0.5, (-1, -2)) & jnp.all(v < 2, -1)
+    return {
+        "w": w,
+        "rows": rows,
+        "red": red,
+        "arg": arg,
+        "padded": padded,
+        "flip": flip,
+        "stacked": stacked,
+        "split": split,
+        "big": big,
+        "iota": jnp.arange(3.0, dtype=a.dtype) * s[..., None],
+        "norm": jnp.linalg.norm(jnp.concatenate([v, w], -1), axis=-1),
+        "atan": jnp.arctan2(v[..., 0], v[..., 1]) ** 2 + lax.integer_pow(s, 3),
+    }
+
+
+def test_flat_program_equals_the_batched_function_for_every_primitive_family(rng):
+    a = jnp.asarray(rng.normal(size=(4, 5, 3, 3)))
+    v = jnp.asarray(rng.normal(size=(5, 3)))  # fewer batch axes: they broadcast
+    s = jnp.asarray(rng.normal(size=(4, 1)))
+    want = _everything(a, v, s)
+    got = jax.jit(lambda *x: elementwise_call(_everything, x, (2, 1, 0)))(a, v, s)
+    assert set(got) == set(want)
+    for k in want:
+        assert got[k].shape == want[k].shape == np.broadcast_shapes((4, 5), (4, 1)) + want[k].shape[2:], k
+        assert got[k].dtype == want[k].dtype, k
+        np.testing.assert_allclose(np.asarray(got[k]), np.asarray(want[k]), rtol=1e-14, atol=1e-14, err_msg=k)
+
+
+def test_an_empty_batch_is_one_entry(rng):
+    a, v, s = (jnp.asarray(rng.normal(size=sh)) for sh in ((3, 3), (3,), ()))
+    got = elementwise_call(_everything, (a, v, s), (2, 1, 0))
+    np.testing.assert_allclose(np.asarray(got["w"]), np.asarray(_everything(a, v, s)["w"]), rtol=1e-14)
+
+
+def test_loops_decompositions_and_data_dependent_indices_are_refused_by_name(rng):
+    x = jnp.asarray(rng.normal(size=(4, 3, 3)))
+    with pytest.raises(Unsupported, match="eigh"):
+        elementwise_call(lambda m: jnp.linalg.eigvalsh(m + jnp.swapaxes(m, -1, -2)), (x,), (2,))
+    with pytest.raises(Unsupported, match="while"):
+        elementwise_call(lambda m: lax.while_loop(lambda y: jnp.all(y < 10), lambda y: y * 2, m), (x,), (2,))
+    with pytest.raises(Unsupported, match="depend on the data"):
+        elementwise_call(
+            lambda m: jnp.take_along_axis(m[..., 0, :], jnp.argmax(m[..., 1, :], -1)[..., None], -1), (x,), (2,)
+        )
+    with pytest.raises(ValueError, match="cores: expected one per leaf"):
+        elementwise_call(lambda m: m, (x,), (2, 1))
+
+
+def test_derivatives_are_those_of_the_batched_function(rng):
+    a = jnp.asarray(rng.normal(size=(6, 3, 3)))
+    v = jnp.asarray(rng.normal(size=(6, 3)))
+    s = jnp.asarray(rng.uniform(0.5, 1.5, size=(6,)))
+    loss = lambda out: jnp.sum(out["norm"] * out["red"] + out["stacked"][..., 2] ** 2)
+    want = jax.grad(lambda a, v, s: loss(_everything(a, v, s)), (0, 1, 2))(a, v, s)
+    got = jax.jit(jax.grad(lambda a, v, s: loss(elementwise_call(_everything, (a, v, s), (2, 1, 0))), (0, 1, 2)))(
+        a, v, s
+    )
+    for g, w in zip(got, want, strict=True):
+        np.testing.assert_allclose(np.asarray(g), np.asarray(w), rtol=1e-13, atol=1e-13)
+    # Forward mode and vmap go through the same rule.
+    t = jnp.ones_like(v)
+    _, jv = jax.jvp(lambda v: elementwise_call(_everything, (a, v, s), (2, 1, 0))["w"], (v,), (t,))
+    _, jw = jax.jvp(lambda v: _everything(a, v, s)["w"], (v,), (t,))
+    np.testing.assert_allclose(np.asarray(jv), np.asarray(jw), rtol=1e-13, atol=1e-13)
+    mapped = jax.vmap(lambda a: elementwise_call(_everything, (a, v, s), (2, 1, 0))["red"])(a[None] * 2)
+    np.testing.assert_allclose(np.asarray(mapped[0]), np.asarray(_everything(a * 2, v, s)["red"]), rtol=1e-14)
+
+
+def _arm3():
+    arm = jaxime.PlanarArm.create([0.4, 0.35, 0.25], [1.5, 1.0, 0.5], gravity=(0.0, -9.81))
+    A = np.array([[1, 0, 0, 1, 0, 1], [0, 1, 0, 1, 1, 1], [0, 0, 1, 0, 1, 1]], float)
+    act = jaxime.Actuation.create(
+        A, lower=-np.array([30.0, 20, 16, 12, 12, 8]), upper=np.array([30.0, 25, 16, 12, 14, 8])
+    )
+    return arm, act
+
+
+@pytest.mark.parametrize("redundancy", ["min-norm", "dynamic"])
+def test_the_measures_flat_program_holds_no_reduction_over_small_axes(redundancy):
+    arm, act = _arm3()
+    q = jnp.zeros((64, 3))
+    f = lambda q, im: jaxime.extended_ime(arm, act, q, qd=q, inv_mass=im, redundancy=redundancy).w_m
+    text = jax.jit(f).lower(q, 2.0).as_text()
+    assert "stablehlo.reduce" not in text and "stablehlo.dot_general" not in text
+
+
+@pytest.mark.parametrize("redundancy", ["min-norm", "dynamic"])
+def test_the_measures_flat_values_equal_the_batched_ones_singular_postures_included(redundancy, rng):
+    """``extended_ime`` runs flat; the same function on the batched arrays is the reference, exactly
+    where the value is an exact limit (0 or inf at a singular posture, an empty ellipse).
+
+    The dynamic reading's singular postures are left out: with a finite load both forms give
+    round-off about the exact 0 (a flat image ellipse), and held, the tiny ridge that keeps ``W``
+    invertible leaves the semi-axes good to only about 1e-3; in both cases the two forms differ.
+    """
+    from jaxime.planar._arm import dynamics
+
+    arm, act = _arm3()
+    q = rng.uniform(-np.pi, np.pi, (40, 3))
+    q[:4, 1:] = 0.0  # stretched out: singular
+    q = jnp.asarray(q)
+    qd = jnp.asarray(rng.normal(size=(40, 3)))
+    im = jnp.asarray([0.0, 0.5, 3.0, 1e6])[:, None]  # (4, 1) against (40,): a (4, 40) batch
+    flat = jaxime.extended_ime(arm, act, q, qd=qd, inv_mass=im, redundancy=redundancy)
+    batched = jaxime.extended_ime_from_dynamics(dynamics(arm, q, qd), act, im, redundancy=redundancy)
+    keep = np.ones((4, 40), bool)
+    if redundancy == "dynamic":
+        keep[:, :4] = False
+    for k in ("matrix", "shape_matrix", "center", "bias", "sigma", "w_v", "w_m", "w_r", "holding"):
+        a, b = np.asarray(getattr(flat, k))[keep], np.asarray(getattr(batched, k))[keep]
+        assert getattr(flat, k).shape == getattr(batched, k).shape, k
+        np.testing.assert_array_equal(np.isfinite(a), np.isfinite(b), err_msg=k)
+        np.testing.assert_array_equal(a == 0, b == 0, err_msg=k)
+        fin = np.isfinite(a)
+        np.testing.assert_allclose(a[fin], b[fin], rtol=1e-11, atol=1e-11 * max(1.0, np.max(np.abs(b[fin]))), err_msg=k)
+    np.testing.assert_array_equal(np.asarray(flat.empty), np.asarray(batched.empty))
