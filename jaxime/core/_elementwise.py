@@ -197,6 +197,7 @@ def _index_math(eqn, grids):
 
 
 def _eval(jaxpr, consts, args):
+    """Evaluates ``jaxpr`` on grids (object arrays of entries): a list of grids, one per output."""
     env = {}
     read = lambda v: _grid(v.val) if isinstance(v, jcore.Literal) else env[v]
     for v, c in zip(jaxpr.constvars, consts, strict=True):
@@ -215,34 +216,34 @@ def _eval(jaxpr, consts, args):
 
 
 def _apply(eqn, name, params, grids):
+    """The results of one equation, as grids."""
     if not grids:  # iota and the like: a constant
         with jax.ensure_compile_time_eval():
             out = eqn.primitive.bind(**params)
         return [_grid(o) for o in out] if eqn.primitive.multiple_results else [_grid(out)]
-    if True:
-        if name in _ELEMENTWISE:
-            outs = [_elementwise(eqn.primitive, params, grids)]
-        elif name in _REDUCERS:
-            outs = [_reduce(_REDUCERS[name], grids[0], tuple(params["axes"]))]
-        elif name in ("argmax", "argmin"):
-            better = lax.gt if name == "argmax" else lax.lt
-            outs = [_arg_reduce(grids[0], tuple(params["axes"]), params["index_dtype"], better)]
-        elif name == "dot_general":
-            outs = [_dot_general(*grids, **params)]
-        elif name in _CALLS:
-            inner = params.get("jaxpr") or params.get("call_jaxpr") or params.get("fun_jaxpr")
-            if inner is None:
-                raise Unsupported(name)
-            closed = inner if hasattr(inner, "consts") else jcore.ClosedJaxpr(inner, ())
-            outs = _eval(closed.jaxpr, closed.consts, grids)
-        elif (out := _structural(name, params, grids)) is not None:
-            outs = [out]
-        elif (many := _structural_many(name, params, grids)) is not None:
-            outs = many
-        elif name in ("gather", "pad", "dynamic_slice"):
-            outs = [_moved(eqn.primitive, params, grids)]
-        else:
-            raise Unsupported(f"no entry-by-entry form for the primitive {name!r}")
+    if name in _ELEMENTWISE:
+        outs = [_elementwise(eqn.primitive, params, grids)]
+    elif name in _REDUCERS:
+        outs = [_reduce(_REDUCERS[name], grids[0], tuple(params["axes"]))]
+    elif name in ("argmax", "argmin"):
+        better = lax.gt if name == "argmax" else lax.lt
+        outs = [_arg_reduce(grids[0], tuple(params["axes"]), params["index_dtype"], better)]
+    elif name == "dot_general":
+        outs = [_dot_general(*grids, **params)]
+    elif name in _CALLS:
+        inner = params.get("jaxpr") or params.get("call_jaxpr") or params.get("fun_jaxpr")
+        if inner is None:
+            raise Unsupported(name)
+        closed = inner if hasattr(inner, "consts") else jcore.ClosedJaxpr(inner, ())
+        outs = _eval(closed.jaxpr, closed.consts, grids)
+    elif (out := _structural(name, params, grids)) is not None:
+        outs = [out]
+    elif (many := _structural_many(name, params, grids)) is not None:
+        outs = many
+    elif name in ("gather", "pad", "dynamic_slice"):
+        outs = [_moved(eqn.primitive, params, grids)]
+    else:
+        raise Unsupported(f"no entry-by-entry form for the primitive {name!r}")
     return outs
 
 
@@ -257,8 +258,6 @@ def _split(x, core):
 
 def _join(g, batch, dtype):
     """The grid's entries as one array ``(*batch, *grid.shape)``."""
-    if dtype == jax.dtypes.float0:  # the tangent of a bool or integer output
-        return np.zeros(batch + g.shape, dtype)
     flat = [jnp.broadcast_to(jnp.asarray(e, dtype), batch) for e in g.ravel()]
     if not flat:
         return jnp.zeros(batch + g.shape, dtype)
