@@ -15,6 +15,7 @@ from jax import lax
 
 import jaxime
 from jaxime.core.internal import Unsupported, elementwise_call
+from jaxime.planar._measures import FLAT_MIN
 
 
 def _everything(a, v, s):
@@ -112,10 +113,13 @@ def _arm3():
 @pytest.mark.parametrize("redundancy", ["min-norm", "dynamic"])
 def test_the_measures_flat_program_holds_no_reduction_over_small_axes(redundancy):
     arm, act = _arm3()
-    q = jnp.zeros((64, 3))
+    q = jnp.zeros((FLAT_MIN, 3))
     f = lambda q, im: jaxime.extended_ime(arm, act, q, qd=q, inv_mass=im, redundancy=redundancy).w_m
     text = jax.jit(f).lower(q, 2.0).as_text()
     assert "stablehlo.reduce" not in text and "stablehlo.dot_general" not in text
+    # A small batch keeps the batched program, which traces and compiles faster.
+    small = jax.jit(f).lower(q[:16], 2.0).as_text()
+    assert "stablehlo.reduce" in small
 
 
 @pytest.mark.parametrize("redundancy", ["min-norm", "dynamic"])
@@ -130,14 +134,15 @@ def test_the_measures_flat_values_equal_the_batched_ones_singular_postures_inclu
     from jaxime.planar._arm import dynamics
 
     arm, act = _arm3()
-    q = rng.uniform(-np.pi, np.pi, (40, 3))
+    n = FLAT_MIN // 4
+    q = rng.uniform(-np.pi, np.pi, (n, 3))
     q[:4, 1:] = 0.0  # stretched out: singular
     q = jnp.asarray(q)
-    qd = jnp.asarray(rng.normal(size=(40, 3)))
-    im = jnp.asarray([0.0, 0.5, 3.0, 1e6])[:, None]  # (4, 1) against (40,): a (4, 40) batch
+    qd = jnp.asarray(rng.normal(size=(n, 3)))
+    im = jnp.asarray([0.0, 0.5, 3.0, 1e6])[:, None]  # (4, 1) against (n,): a (4, n) batch
     flat = jaxime.extended_ime(arm, act, q, qd=qd, inv_mass=im, redundancy=redundancy)
     batched = jaxime.extended_ime_from_dynamics(dynamics(arm, q, qd), act, im, redundancy=redundancy)
-    keep = np.ones((4, 40), bool)
+    keep = np.ones((4, n), bool)
     if redundancy == "dynamic":
         keep[:, :4] = False
     for k in ("matrix", "shape_matrix", "center", "bias", "sigma", "w_v", "w_m", "w_r", "holding"):

@@ -1,6 +1,7 @@
 """The measures of :mod:`jaxime.core` for a :class:`~jaxime.PlanarArm`, over any batch of postures."""
 
 import functools
+import math
 
 import jax
 import jax.numpy as jnp
@@ -75,8 +76,10 @@ _MEASURES = {
 }
 
 
-#: The measures evaluated as one flat elementwise program over the batch (see :func:`elementwise_call`).
+#: The measures evaluated as one flat elementwise program over the batch (see :func:`elementwise_call`),
+#: for batches of at least ``FLAT_MIN`` entries: it runs faster, but takes longer to trace and compile.
 _FLAT = ("ime", "ime_acceleration")
+FLAT_MIN = 4096
 
 
 @functools.partial(stored_jit, static_argnames=("measure", "options"))
@@ -86,7 +89,8 @@ def _measure(arm, actuation, q, qd, load, measure, options):
         return _MEASURES[measure](dynamics(arm, q, qd), actuation, load, **dict(options))
 
     args = (arm, actuation, q, qd, load)
-    if measure in _FLAT:
+    batch = np.broadcast_shapes(q.shape[:-1], jnp.shape(load), () if qd is None else qd.shape[:-1])
+    if measure in _FLAT and math.prod(batch) >= FLAT_MIN:
         n_arm = len(jax.tree_util.tree_leaves(arm))
         cores = (1,) * n_arm + (2, 1, 1, 1) + ((1,) if qd is not None else ()) + (0,)
         try:
