@@ -113,6 +113,7 @@ def main(argv=None):
     p.add_argument("--repeat", type=int, default=5)
     p.add_argument("--json", help="write the rows here")
     p.add_argument("--hlo", metavar="DIR", help="write each compiled program's optimised HLO here")
+    p.add_argument("--timeout", type=float, help="seconds one workload of one version may take (compile included)")
     args = p.parse_args(argv)
     for v in args.versions:
         if not os.path.isfile(os.path.join(v, "jaxime", "__init__.py")):
@@ -134,7 +135,11 @@ def main(argv=None):
                 hlo = os.path.abspath(os.path.join(args.hlo, f"{name}_{tag}.hlo.txt"))
             cmd = [sys.executable, "-c", CHILD, name, str(sizes[name]), str(args.repeat), hlo]
             # Run from the version's folder: ``-c`` puts the working directory first on the path.
-            run = subprocess.run(cmd, env=env, cwd=v, capture_output=True, text=True)
+            try:
+                run = subprocess.run(cmd, env=env, cwd=v, capture_output=True, text=True, timeout=args.timeout)
+            except subprocess.TimeoutExpired:
+                print(f"{name} {v}: over --timeout {args.timeout:g} s", file=sys.stderr, flush=True)
+                continue
             found = [line[4:] for line in run.stdout.splitlines() if line.startswith("ROW ")]
             if run.returncode or not found:
                 print(f"{name} {v}: failed\n{run.stderr[-2000:]}", file=sys.stderr)

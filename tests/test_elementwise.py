@@ -153,3 +153,34 @@ def test_the_measures_flat_values_equal_the_batched_ones_singular_postures_inclu
         fin = np.isfinite(a)
         np.testing.assert_allclose(a[fin], b[fin], rtol=1e-11, atol=1e-11 * max(1.0, np.max(np.abs(b[fin]))), err_msg=k)
     np.testing.assert_array_equal(np.asarray(flat.empty), np.asarray(batched.empty))
+
+
+@pytest.mark.parametrize("redundancy", ["min-norm", "dynamic"])
+def test_the_measures_flat_float32_ellipse_lies_inside_the_exact_set(redundancy, rng):
+    """In float32, over a batch that runs flat: every facet's support ``n . c + sqrt(n^T S n)`` of
+    the ellipse is at most the facet's offset of the float64 force polytope, to float32 round-off,
+    and the ellipse is the float64 one to float32 round-off."""
+    arm, act = _arm3()
+    n = FLAT_MIN
+    q = rng.uniform(-np.pi, np.pi, n * 3).reshape(n, 3)
+    qd = rng.normal(size=(n, 3))
+    im = rng.choice([0.0, 0.5, 4.0], n)
+    f32 = lambda t: jax.tree_util.tree_map(lambda x: jnp.asarray(x, jnp.float32), t)
+    ime = jaxime.extended_ime(*f32((arm, act, q, qd, im)), redundancy=redundancy)
+    assert ime.shape_matrix.dtype == jnp.float32
+    poly = jaxime.force_polytope(arm, act, q, qd, im, redundancy=redundancy)
+    want = jaxime.extended_ime(arm, act, q, qd, im, redundancy=redundancy)
+    keep = ~np.asarray(want.empty) & np.all(np.isfinite(np.asarray(want.shape_matrix)), (-1, -2))
+    assert keep.sum() > n // 4  # most postures hold themselves: the test has something to check
+    c, s = np.asarray(ime.center, float)[keep], np.asarray(ime.shape_matrix, float)[keep]
+    normals, offsets = np.asarray(poly.normals)[keep], np.asarray(poly.offsets)[keep]
+    support = np.einsum("bhi,bi->bh", normals, c) + np.sqrt(
+        np.maximum(np.einsum("bhi,bij,bhj->bh", normals, s, normals), 0)
+    )
+    scale = np.max(np.abs(np.asarray(poly.vertices)[keep]), (-1, -2))
+    fin = np.isfinite(offsets)
+    assert np.all((support <= offsets + 1e-4 * scale[:, None])[fin])
+    for k in ("center", "shape_matrix", "w_m"):
+        a, b = np.asarray(getattr(ime, k), float)[keep], np.asarray(getattr(want, k))[keep]
+        tol = 1e-4 * np.max(np.abs(b), axis=tuple(range(1, b.ndim))) if b.ndim > 1 else 1e-4 * np.abs(b)
+        assert np.all(np.abs(a - b).reshape(len(b), -1).max(-1) <= tol + 1e-30), k

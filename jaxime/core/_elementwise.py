@@ -15,6 +15,7 @@ arrays (:func:`elementwise_call` says why).
 
 import contextlib
 import functools
+import math
 
 import jax
 import jax.numpy as jnp
@@ -273,7 +274,7 @@ def _run(fn, leaves, cores):
     return tree, [_join(g, tuple(batch), s.dtype) for g, s in zip(outs, flat_shapes, strict=True)]
 
 
-def elementwise_call(fn, args, cores):
+def elementwise_call(fn, args, cores, min_batch=0):
     """``fn(*args)`` over the batch as one flat elementwise program (see the module's notes).
 
     Its derivatives are those of ``fn`` applied to the batched arrays as they are: the flat form of a
@@ -288,6 +289,9 @@ def elementwise_call(fn, args, cores):
         batch axes, which broadcast together.
       cores: one int per leaf of ``args`` (in ``jax.tree_util.tree_leaves`` order), the number of
         its trailing per-entry axes.
+      min_batch: a batch (all leaves' batch axes broadcast) of fewer entries runs ``fn(*args)`` as
+        it is: the flat program takes longer to trace and compile, which a small batch does not win
+        back.
 
     Returns:
       ``fn(*args)``: its output tree, each leaf ``(*batch, *out_core)``.
@@ -297,6 +301,10 @@ def elementwise_call(fn, args, cores):
     cores = tuple(cores)
     if len(cores) != len(leaves):
         raise ValueError(f"cores: expected one per leaf ({len(leaves)}), got {len(cores)}")
+    if min_batch > 1:
+        batch = np.broadcast_shapes(*(x.shape[: x.ndim - c] for x, c in zip(leaves, cores, strict=True)))
+        if math.prod(batch) < min_batch:
+            return fn(*args)
     whole = lambda *xs: fn(*jax.tree_util.tree_unflatten(in_tree, xs))
 
     @jax.custom_jvp

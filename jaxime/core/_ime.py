@@ -266,28 +266,12 @@ def _in_torque_units(ime, s, m):
 
 def nan_inputs(dyn, actuation, load):
     """``(...)`` bool: a NaN anywhere in the inputs of one batch entry (its outputs are made NaN)."""
-
-    def any_nan(x, k):
-        x = jnp.isnan(x)
-        if k == 2:
-            x = x.reshape(x.shape[:-2] + (-1,))
-        if k == 0:
-            return x
-        if x.shape[-1] > 16:
-            return jnp.any(x, -1)
-        return functools.reduce(jnp.logical_or, (x[..., i] for i in range(x.shape[-1])))
-
-    def vector_nan(x):
-        # Elementwise ORs: of a vector that is a broadcast constant (gravity, or Jd qd and the bias
-        # at rest), XLA keeps a broadcast of a scalar, where a reduce is constant-folded over the grid.
-        x = jnp.isnan(x)
-        return functools.reduce(jnp.logical_or, (x[..., i] for i in range(x.shape[-1])))
-
-    leaves = ((dyn.jacobian, 2), (dyn.mass_matrix, 2), (actuation.alignment, 2), (actuation.lower, 1))
-    leaves += ((actuation.upper, 1), (load, 0)) + tuple(
-        (vector_nan(x), 0) for x in (dyn.jdot_qd, dyn.bias, dyn.gravity)
-    )
-    return functools.reduce(jnp.logical_or, (any_nan(x, k) for x, k in leaves))
+    # Vectors (gravity, or Jd qd and the bias at rest) too by elementwise ORs: of a broadcast
+    # constant, XLA keeps a broadcast of a scalar, where a reduce is constant-folded over the grid.
+    mat, vec = (-2, -1), (-1,)
+    leaves = ((dyn.jacobian, mat), (dyn.mass_matrix, mat), (actuation.alignment, mat), (actuation.lower, vec))
+    leaves += ((actuation.upper, vec), (load, ()), (dyn.jdot_qd, vec), (dyn.bias, vec), (dyn.gravity, vec))
+    return functools.reduce(jnp.logical_or, (la.any_nan(x, axes) for x, axes in leaves))
 
 
 def propagate_nan(result, bad):

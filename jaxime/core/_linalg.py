@@ -41,17 +41,30 @@ def sum_last(x):
     return out
 
 
-def max_abs(x, axes=(-1,)):
-    """``max |x|`` over small trailing ``axes`` (``(-1,)`` or ``(-1, -2)``), unrolled like :func:`sum_last`.
+def reduce_small(op, x, axes=(-1,), large=None):
+    """``x`` reduced by the elementwise binary ``op`` over small trailing ``axes`` (``(-1,)``,
+    ``(-1, -2)``, or ``()`` for none), as an unrolled chain like :func:`sum_last`.
 
-    A reduction over a tiny axis is a kernel of its own on a GPU; a chain of ``maximum`` fuses.
+    A reduction over a tiny axis is a kernel of its own on a GPU; a chain of elementwise ``op``
+    fuses. Over more than 16 entries it is ``large(x, -1)`` (``jnp.max``, ``jnp.any``, ...).
     """
-    x = jnp.abs(x)
+    if not axes:
+        return x
     if len(axes) == 2:
         x = x.reshape(x.shape[:-2] + (x.shape[-2] * x.shape[-1],))
-    if x.shape[-1] > 16:
-        return jnp.max(x, -1)
-    return functools.reduce(jnp.maximum, (x[..., k] for k in range(x.shape[-1])))
+    if x.shape[-1] > 16 and large is not None:
+        return large(x, -1)
+    return functools.reduce(op, (x[..., k] for k in range(x.shape[-1])))
+
+
+def max_abs(x, axes=(-1,)):
+    """``max |x|`` over small trailing ``axes`` (``(-1,)`` or ``(-1, -2)``), unrolled."""
+    return reduce_small(jnp.maximum, jnp.abs(x), axes, jnp.max)
+
+
+def any_nan(x, axes=(-1,)):
+    """``(...)`` bool: a NaN among the small trailing ``axes`` of ``x``, unrolled."""
+    return reduce_small(jnp.logical_or, jnp.isnan(x), axes, jnp.any)
 
 
 def mT(a):

@@ -1,7 +1,6 @@
 """The measures of :mod:`jaxime.core` for a :class:`~jaxime.PlanarArm`, over any batch of postures."""
 
 import functools
-import math
 
 import jax
 import jax.numpy as jnp
@@ -89,12 +88,11 @@ def _measure(arm, actuation, q, qd, load, measure, options):
         return _MEASURES[measure](dynamics(arm, q, qd), actuation, load, **dict(options))
 
     args = (arm, actuation, q, qd, load)
-    batch = np.broadcast_shapes(q.shape[:-1], jnp.shape(load), () if qd is None else qd.shape[:-1])
-    if measure in _FLAT and math.prod(batch) >= FLAT_MIN:
+    if measure in _FLAT:
         n_arm = len(jax.tree_util.tree_leaves(arm))
         cores = (1,) * n_arm + (2, 1, 1, 1) + ((1,) if qd is not None else ()) + (0,)
         try:
-            return elementwise_call(run, args, cores)
+            return elementwise_call(run, args, cores, min_batch=FLAT_MIN)
         except Unsupported:
             pass
     return run(*args)
