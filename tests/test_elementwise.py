@@ -184,3 +184,14 @@ def test_the_measures_flat_float32_ellipse_lies_inside_the_exact_set(redundancy,
         a, b = np.asarray(getattr(ime, k), float)[keep], np.asarray(getattr(want, k))[keep]
         tol = 1e-4 * np.max(np.abs(b), axis=tuple(range(1, b.ndim))) if b.ndim > 1 else 1e-4 * np.abs(b)
         assert np.all(np.abs(a - b).reshape(len(b), -1).max(-1) <= tol + 1e-30), k
+
+
+def test_min_batch_counts_the_batch_axes_of_every_argument(rng):
+    """Eight entries, all from the first argument's batch axis: flat at ``min_batch=8``, batched at 9."""
+    a = jnp.asarray(rng.normal(size=(8, 3, 3)))
+    v, s = jnp.asarray(rng.normal(size=3)), jnp.asarray(0.5)
+    text = lambda n: (
+        jax.jit(lambda a: elementwise_call(_everything, (a, v, s), (2, 1, 0), min_batch=n)).lower(a).as_text()
+    )
+    assert "stablehlo.reduce" not in text(8)
+    assert "stablehlo.reduce" in text(9)

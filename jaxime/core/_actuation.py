@@ -167,8 +167,7 @@ def generator_scale(act):
     already normalised set (``in_units_of_generators`` twice) that ``jit`` rounds apart from the
     max gave ``0 / 0``: NaN in ``jit(grad)`` of a box's limits.
     """
-    s = jax.lax.stop_gradient(jnp.max(jnp.abs(generators(act)), (-1, -2)))
-    return jnp.where(s > 0, s, 1)
+    return jax.lax.stop_gradient(la.scale_of(generators(act), (-1, -2)))
 
 
 def in_units_of_generators(act):

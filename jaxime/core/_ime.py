@@ -164,8 +164,7 @@ def _min_norm(dyn, ell, alpha, beta, gamma, scale):
     """
     mn = min_norm_map(dyn, alpha, beta, gamma)
     m, n = dyn.jacobian.shape[-2:]
-    qs = la.max_abs(mn.Q, (-1, -2))
-    qs = jnp.where(qs > 0, qs, 1)
+    qs = la.scale_of(mn.Q, (-1, -2))
     Q, E = mn.Q / qs[..., None, None], ell.weight
     g = la.mm(la.mm(la.mT(Q), E), Q)
     det_g = la.det_congruence2(Q, E) if m == 2 else la.det(g)

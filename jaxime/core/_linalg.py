@@ -62,6 +62,12 @@ def max_abs(x, axes=(-1,)):
     return reduce_small(jnp.maximum, jnp.abs(x), axes, jnp.max)
 
 
+def scale_of(x, axes=(-1,)):
+    """``max |x|`` over small trailing ``axes``, 1 where every entry vanishes: a unit to divide by."""
+    s = max_abs(x, axes)
+    return jnp.where(s > 0, s, 1)
+
+
 def any_nan(x, axes=(-1,)):
     """``(...)`` bool: a NaN among the small trailing ``axes`` of ``x``, unrolled."""
     return reduce_small(jnp.logical_or, jnp.isnan(x), axes, jnp.any)
@@ -142,8 +148,7 @@ def inv(a):
     overflows nor underflows whatever the units.
     """
     n = a.shape[-1]
-    s = max_abs(a, (-1, -2))
-    s = jnp.where(s > 0, s, 1)[..., None, None]
+    s = scale_of(a, (-1, -2))[..., None, None]
     a = a / s
     if n <= 3:
         return adj(a) / det(a)[..., None, None] / s
@@ -294,8 +299,7 @@ def solve_spd(a, b):
     n = a.shape[-1]
     if n <= 3:
         return mm(inv(a), b)
-    s = max_abs(a, (-1, -2))
-    s = jnp.where(s > 0, s, 1)[..., None, None]
+    s = scale_of(a, (-1, -2))[..., None, None]
     a, b = a / s, b / s
     if n > 8:
         return jnp.linalg.solve(a, b)
@@ -337,8 +341,7 @@ def weighted_least_squares_many(x, zs, e, tol):
     """
     m = x.shape[-1]
     # Columns and right-hand side in units of their largest entries: no square over- or underflows.
-    big = lambda v: (lambda s: jnp.where(s > 0, s, 1))(max_abs(v))
-    col_scale = jnp.stack([big(x[..., :, k]) for k in range(m)], -1)
+    col_scale = jnp.stack([scale_of(x[..., :, k]) for k in range(m)], -1)
     x = x / col_scale[..., None, :]
     dot = lambda u, v: sum_last(u * mv(e, v))
     qs, r = [], [[None] * m for _ in range(m)]
@@ -359,7 +362,7 @@ def weighted_least_squares_many(x, zs, e, tol):
         r[k][k] = jnp.where(dep, 0, n)
     out = []
     for z in zs:
-        z_scale = big(z)
+        z_scale = scale_of(z)
         t = z / z_scale[..., None]
         proj = [jnp.zeros_like(t[..., 0]) for _ in range(m)]
         for _ in range(2):

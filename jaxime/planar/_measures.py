@@ -89,8 +89,8 @@ def _measure(arm, actuation, q, qd, load, measure, options):
 
     args = (arm, actuation, q, qd, load)
     if measure in _FLAT:
-        n_arm = len(jax.tree_util.tree_leaves(arm))
-        cores = (1,) * n_arm + (2, 1, 1, 1) + ((1,) if qd is not None else ()) + (0,)
+        # Every arm parameter is a vector; then the alignment, its bounds, q, qd (if any), the load.
+        cores = (1,) * len(jax.tree_util.tree_leaves(arm)) + (2, 1, 1) + (1,) * (2 if qd is not None else 1) + (0,)
         try:
             return elementwise_call(run, args, cores, min_batch=FLAT_MIN)
         except Unsupported:
