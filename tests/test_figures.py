@@ -374,6 +374,47 @@ def test_reproduce_removes_stale_temporaries_lists_only_visible_figures_and_writ
     assert "Infinity" in (tmp_path / "numbers.json").read_text()
 
 
+def _step_here(out, quick):
+    _files.write_text(os.path.join(out, "here.png"), "png")
+    return {"here": {"pid": os.getpid(), "dtype": str(jnp.ones(()).dtype), "quick": quick}}
+
+
+def _step_failing(out, quick):
+    raise RuntimeError("no such arm")
+
+
+def _step_dying(out, quick):
+    os._exit(3)
+
+
+def test_steps_side_by_side_run_in_other_processes_with_this_ones_settings(tmp_path, monkeypatch):
+    monkeypatch.setattr(
+        _reproduce,
+        "STEPS",
+        (("here", _step_here, True), ("failing", _step_failing, True), ("optional", _step_here, False)),
+    )
+    lines = []
+    numbers, failures = figures.reproduce(str(tmp_path), quick=True, log=lines.append, jobs=2)
+    assert numbers["here"]["pid"] != os.getpid() and numbers["here"]["dtype"] == "float64"  # x64, as here
+    assert numbers["here"]["quick"] is True
+    assert failures == [("failing", "RuntimeError: no such arm")]
+    summary = (tmp_path / "summary.md").read_text()
+    steps = [line.split(" | ")[0][2:] for line in summary.splitlines() if line.endswith((" done |", " no such arm |"))]
+    assert steps == ["here", "failing", "optional"]  # in the steps' order, whichever finished first
+    assert "### here.png" in summary
+    assert any("2 at a time" in line for line in lines)
+
+    monkeypatch.setattr(_reproduce, "STEPS", (("dying", _step_dying, True),))
+    numbers, failures = figures.reproduce(str(tmp_path), quick=True, log=lines.append, jobs=2)
+    assert numbers == {} and len(failures) == 1 and "its process stopped" in failures[0][1]
+
+
+def test_reproduce_rejects_a_number_of_jobs_below_one(tmp_path):
+    for jobs in (0, -1, 1.5, True):
+        with pytest.raises(ValueError, match="jobs: expected a whole number of at least 1"):
+            figures.reproduce(str(tmp_path), jobs=jobs)
+
+
 def test_a_failed_figure_leaves_its_numbers_and_no_partial_file(tmp_path, monkeypatch):
     from matplotlib.figure import Figure
 

@@ -127,6 +127,17 @@ STEPS = (
     ("a spatial arm: the Panda's 3-D force polytopes (optional extra: robots)", _step_spatial, False),
 )
 
+#: Seconds of each step's first run (``--quick``, one after the other, a 2-core CPU): steps
+#: side by side start the longest first.
+FIRST_RUN_SECONDS = {
+    "_step_optimisation": 112,
+    "_step_models": 86,
+    "_step_verify": 54,
+    "_step_spatial": 37,
+    "_step_studies": 28,
+    "_step_paper": 10,
+}
+
 
 def check_output_folder(out):
     """Creates ``out`` if needed and checks it can be written; raises ``OSError`` with a plain message."""
@@ -139,7 +150,7 @@ def check_output_folder(out):
         raise OSError(f"--out: cannot write to {out!r} ({e.strerror or e})") from None
 
 
-def reproduce(out="results", quick=False, log=None):
+def reproduce(out="results", quick=False, log=None, jobs=1):
     """Runs every step, writing figures, data and ``summary.md`` into ``out``.
 
     Computes in the precision JAX is set to: the published numbers are float64, which the
@@ -149,38 +160,113 @@ def reproduce(out="results", quick=False, log=None):
       out: the folder (created if needed). Hidden temporaries that a killed run left there are removed first.
       quick: coarser grids and fewer cases (a preview).
       log: called with one line of progress at a time (default: ``print``, flushed).
+      jobs: how many steps run at once. 1: one after the other, in this process. More: in
+        ``jobs`` worker processes (``spawn``), each taking the next step when it has finished
+        one, with this process's float64 setting, dtype promotion and compilation cache; the
+        steps share nothing but ``out``. A run whose programs are cached is mostly tracing, one
+        core per process, so two cores take it in about two thirds of the time; XLA's
+        compilation already uses every core, so a first run gains less.
 
     Returns:
       ``(numbers, failures)``: the key numbers by step, and ``(step, message)`` pairs.
     """
+    if isinstance(jobs, bool) or not isinstance(jobs, (int, np.integer)) or jobs < 1:
+        raise ValueError(f"jobs: expected a whole number of at least 1, got {jobs!r}")
     log = functools.partial(print, flush=True) if log is None else log
     check_output_folder(out)
     stale = files.remove_stale_temporaries(out)
     if stale:
         log(f"removed {len(stale)} unfinished file(s) of an earlier run")
-    numbers, failures, timings = {}, [], []
     t_all = time.perf_counter()
-    for i, (name, fn, required) in enumerate(STEPS, 1):
-        t0 = time.perf_counter()
-        log(f"[{i}/{len(STEPS)}] {name} ...")
-        try:
-            numbers.update(fn(out, quick))
-            status = "done"
-        except ImportError as e:
-            status = f"skipped (optional packages not installed: {e})" if not required else f"failed: {e}"
-            if required:
-                failures.append((name, str(e)))
-        except Exception as e:  # noqa: BLE001 - a failed step must not stop the others or half-write the report
-            status = f"failed: {type(e).__name__}: {e}"
-            failures.append((name, f"{type(e).__name__}: {e}"))
-        dt = time.perf_counter() - t0
+    steps = STEPS
+    if jobs == 1:
+        results = []
+        for i, (name, fn, required) in enumerate(steps, 1):
+            log(f"[{i}/{len(steps)}] {name} ...")
+            results.append(_run_step(fn, required, out, quick))
+            log(_status_line(results[-1][1], results[-1][3]))
+    else:
+        results = _run_side_by_side(steps, out, quick, log, int(jobs))
+    numbers, failures, timings = {}, [], []
+    for (name, _, _), (found, status, failure, dt) in zip(steps, results, strict=True):
+        numbers.update(found)
         timings.append((name, dt, status))
-        log(f"      {status} in {dt:.1f} s" if status == "done" else f"      {status}")
+        if failure is not None:
+            failures.append((name, failure))
     total = time.perf_counter() - t_all
     files.write_json(os.path.join(out, "numbers.json"), numbers)
     files.write_text(os.path.join(out, "summary.md"), summary(out, numbers, timings, total, quick))
     log(f"wrote {os.path.join(out, 'summary.md')} ({total:.1f} s in all)")
     return numbers, failures
+
+
+def _run_step(fn, required, out, quick):
+    """``(numbers, status, failure or None, seconds)`` of one step; a failure is caught and reported."""
+    t0 = time.perf_counter()
+    numbers, failure = {}, None
+    try:
+        numbers, status = fn(out, quick), "done"
+    except ImportError as e:
+        status = f"skipped (optional packages not installed: {e})" if not required else f"failed: {e}"
+        failure = str(e) if required else None
+    except Exception as e:  # noqa: BLE001 - a failed step must not stop the others or half-write the report
+        status, failure = f"failed: {type(e).__name__}: {e}", f"{type(e).__name__}: {e}"
+    return numbers, status, failure, time.perf_counter() - t0
+
+
+def _status_line(status, dt):
+    return f"      {status} in {dt:.1f} s" if status == "done" else f"      {status}"
+
+
+def _run_side_by_side(steps, out, quick, log, jobs):
+    """:func:`_run_step` of every step in ``jobs`` processes, the longest first; results in the steps' order."""
+    import concurrent.futures
+    import multiprocessing
+
+    order = sorted(range(len(steps)), key=lambda i: -FIRST_RUN_SECONDS.get(getattr(steps[i][1], "__name__", ""), 0))
+    log(f"running {len(steps)} steps, {min(jobs, len(steps))} at a time, in processes of their own")
+    results = [None] * len(steps)
+    context = multiprocessing.get_context("spawn")  # not fork: JAX's threads do not survive a fork
+    with concurrent.futures.ProcessPoolExecutor(
+        min(jobs, len(steps)),
+        mp_context=context,
+        initializer=_start_worker,
+        initargs=(_jax_settings(),),
+    ) as pool:
+        pending = {pool.submit(_run_step, steps[i][1], steps[i][2], out, quick): i for i in order}
+        for done in concurrent.futures.as_completed(pending):
+            i = pending[done]
+            try:
+                results[i] = done.result()
+            except Exception as e:  # noqa: BLE001 - its process died (killed, out of memory): the step failed
+                why = f"its process stopped ({type(e).__name__}: {e})"
+                results[i] = ({}, f"failed: {why}", why, float("nan"))
+            log(f"[{i + 1}/{len(steps)}] {steps[i][0]}")
+            log(_status_line(results[i][1], results[i][3]))
+    return results
+
+
+#: What a step's process takes from this one's JAX configuration.
+_SETTINGS = (
+    "jax_enable_x64",
+    "jax_numpy_dtype_promotion",
+    "jax_compilation_cache_dir",
+    "jax_persistent_cache_min_compile_time_secs",
+    "jax_persistent_cache_min_entry_size_bytes",
+)
+
+
+def _jax_settings():
+    import jax
+
+    return {name: getattr(jax.config, name) for name in _SETTINGS}
+
+
+def _start_worker(settings):
+    import jax
+
+    for name, value in settings.items():
+        jax.config.update(name, value)
 
 
 def _table(rows, cols, fmt="{:.4g}"):
