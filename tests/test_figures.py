@@ -376,7 +376,8 @@ def test_reproduce_removes_stale_temporaries_lists_only_visible_figures_and_writ
 
 def _step_here(out, quick):
     _files.write_text(os.path.join(out, "here.png"), "png")
-    return {"here": {"pid": os.getpid(), "dtype": str(jnp.ones(()).dtype), "quick": quick}}
+    memory = os.environ.get("XLA_PYTHON_CLIENT_MEM_FRACTION")
+    return {"here": {"pid": os.getpid(), "dtype": str(jnp.ones(()).dtype), "quick": quick, "memory": memory}}
 
 
 def _step_failing(out, quick):
@@ -393,10 +394,13 @@ def test_steps_side_by_side_run_in_other_processes_with_this_ones_settings(tmp_p
         "STEPS",
         (("here", _step_here, True), ("failing", _step_failing, True), ("optional", _step_here, False)),
     )
+    monkeypatch.delenv("XLA_PYTHON_CLIENT_MEM_FRACTION", raising=False)
+    monkeypatch.delenv("XLA_PYTHON_CLIENT_PREALLOCATE", raising=False)
     lines = []
     numbers, failures = figures.reproduce(str(tmp_path), quick=True, log=lines.append, jobs=2)
     assert numbers["here"]["pid"] != os.getpid() and numbers["here"]["dtype"] == "float64"  # x64, as here
     assert numbers["here"]["quick"] is True
+    assert numbers["here"]["memory"] == "0.375"  # two workers on one GPU share JAX's default 0.75
     assert failures == [("failing", "RuntimeError: no such arm")]
     summary = (tmp_path / "summary.md").read_text()
     steps = [line.split(" | ")[0][2:] for line in summary.splitlines() if line.endswith((" done |", " no such arm |"))]

@@ -165,7 +165,9 @@ def reproduce(out="results", quick=False, log=None, jobs=1):
         one, with this process's float64 setting, dtype promotion and compilation cache; the
         steps share nothing but ``out``. A run whose programs are cached is mostly tracing, one
         core per process, so two cores take it in about two thirds of the time; XLA's
-        compilation already uses every core, so a first run gains less.
+        compilation already uses every core, so a first run gains less. On a GPU each worker
+        takes ``0.75 / jobs`` of its memory (``XLA_PYTHON_CLIENT_MEM_FRACTION``) unless JAX's
+        GPU memory variables are set.
 
     Returns:
       ``(numbers, failures)``: the key numbers by step, and ``(step, message)`` pairs.
@@ -231,7 +233,7 @@ def _run_side_by_side(steps, out, quick, log, jobs):
         min(jobs, len(steps)),
         mp_context=context,
         initializer=_start_worker,
-        initargs=(_jax_settings(),),
+        initargs=(_jax_settings(), _memory_share(jobs)),
     ) as pool:
         pending = {pool.submit(_run_step, steps[i][1], steps[i][2], out, quick): i for i in order}
         for done in concurrent.futures.as_completed(pending):
@@ -262,7 +264,15 @@ def _jax_settings():
     return {name: getattr(jax.config, name) for name in _SETTINGS}
 
 
-def _start_worker(settings):
+def _memory_share(jobs):
+    """A GPU's memory split between the workers, unless the caller set JAX's GPU memory variables."""
+    if any(name in os.environ for name in ("XLA_PYTHON_CLIENT_PREALLOCATE", "XLA_PYTHON_CLIENT_MEM_FRACTION")):
+        return {}
+    return {"XLA_PYTHON_CLIENT_MEM_FRACTION": f"{0.75 / jobs:.3f}"}  # JAX's default, 0.75, for one process
+
+
+def _start_worker(settings, environment):
+    os.environ.update(environment)  # read when the worker first computes, not when it imports jax
     import jax
 
     for name, value in settings.items():
