@@ -3,8 +3,10 @@ pixels where it matters, and the files they write (atomic, usual mode, plain JSO
 
 import json
 import os
+import signal
 import subprocess
 import sys
+import time
 
 import jax.numpy as jnp
 import numpy as np
@@ -394,8 +396,8 @@ def test_steps_side_by_side_run_in_other_processes_with_this_ones_settings(tmp_p
         "STEPS",
         (("here", _step_here, True), ("failing", _step_failing, True), ("optional", _step_here, False)),
     )
-    monkeypatch.delenv("XLA_PYTHON_CLIENT_MEM_FRACTION", raising=False)
-    monkeypatch.delenv("XLA_PYTHON_CLIENT_PREALLOCATE", raising=False)
+    for name in _reproduce._GPU_MEMORY:
+        monkeypatch.delenv(name, raising=False)
     lines = []
     numbers, failures = figures.reproduce(str(tmp_path), quick=True, log=lines.append, jobs=2)
     assert numbers["here"]["pid"] != os.getpid() and numbers["here"]["dtype"] == "float64"  # x64, as here
@@ -408,9 +410,68 @@ def test_steps_side_by_side_run_in_other_processes_with_this_ones_settings(tmp_p
     assert "### here.png" in summary
     assert any("2 at a time" in line for line in lines)
 
-    monkeypatch.setattr(_reproduce, "STEPS", (("dying", _step_dying, True),))
+    # A worker that dies takes the pool with it: what it left undone runs again, one step at a time.
+    monkeypatch.setattr(_reproduce, "STEPS", (("here", _step_here, True), ("dying", _step_dying, True)))
     numbers, failures = figures.reproduce(str(tmp_path), quick=True, log=lines.append, jobs=2)
-    assert numbers == {} and len(failures) == 1 and "its process stopped" in failures[0][1]
+    assert numbers["here"]["dtype"] == "float64" and [name for name, _ in failures] == ["dying"]
+    assert (
+        "its process stopped" in failures[0][1]
+        and "| dying | - | failed: its process stopped" in (tmp_path / "summary.md").read_text()
+    )
+
+
+_INTERRUPTED = """
+import os, signal, sys, time
+from jaxime.figures import _reproduce
+
+signal.signal(signal.SIGINT, signal.default_int_handler)  # as in a terminal, whoever started the test
+
+def sleeping(out, quick):
+    open(os.path.join(out, f"started-{os.getpid()}"), "w").close()
+    time.sleep(600)
+
+if __name__ == "__main__":
+    _reproduce.STEPS = (("one", sleeping, True), ("two", sleeping, True), ("three", sleeping, True))
+    _reproduce.reproduce(sys.argv[1], jobs=2, log=lambda line: None)
+"""
+
+
+def _running(pid):
+    """Whether ``pid`` runs (a zombie, stopped but not yet reaped, does not)."""
+    try:
+        with open(f"/proc/{pid}/stat") as f:
+            return f.read().rsplit(")", 1)[1].split()[0] != "Z"
+    except FileNotFoundError:
+        return False
+    except OSError:  # no /proc: ask the process
+        try:
+            os.kill(pid, 0)
+        except ProcessLookupError:
+            return False
+        return True
+
+
+def test_ctrl_c_stops_the_steps_side_by_side_at_once(tmp_path):
+    script = tmp_path / "interrupted.py"
+    script.write_text(_INTERRUPTED)
+    out = tmp_path / "out"
+    run = subprocess.Popen([sys.executable, str(script), str(out)], stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 120
+    while len(list(out.glob("started-*"))) < 2 and time.monotonic() < deadline and run.poll() is None:
+        time.sleep(0.2)
+    workers = [int(p.name.split("-")[1]) for p in out.glob("started-*")]
+    assert len(workers) == 2, run.stderr.read() if run.poll() is not None else "the workers did not start"
+    run.send_signal(signal.SIGINT)
+    _, err = run.communicate(timeout=30)  # the steps sleep for 10 minutes
+    assert run.returncode != 0 and "KeyboardInterrupt" in err
+    for pid in workers:
+        for _ in range(50):
+            if not _running(pid):
+                break
+            time.sleep(0.1)
+        else:
+            raise AssertionError(f"worker {pid} still runs")
+    assert len(list(out.glob("started-*"))) == 2  # the third step never started
 
 
 def test_reproduce_rejects_a_number_of_jobs_below_one(tmp_path):

@@ -6,9 +6,12 @@ float64 on before it calls it.
 
 import dataclasses
 import functools
+import math
 import os
+import signal
 import tempfile
 import time
+import typing
 
 import numpy as np
 
@@ -167,7 +170,9 @@ def reproduce(out="results", quick=False, log=None, jobs=1):
         core per process, so two cores take it in about two thirds of the time; XLA's
         compilation already uses every core, so a first run gains less. On a GPU each worker
         takes ``0.75 / jobs`` of its memory (``XLA_PYTHON_CLIENT_MEM_FRACTION``) unless JAX's
-        GPU memory variables are set.
+        GPU memory variables are set. Other JAX settings made with ``jax.config.update`` do not
+        reach the workers (environment variables do); a script that calls this with ``jobs > 1``
+        needs the ``if __name__ == "__main__":`` guard that ``spawn`` asks for.
 
     Returns:
       ``(numbers, failures)``: the key numbers by step, and ``(step, message)`` pairs.
@@ -186,7 +191,7 @@ def reproduce(out="results", quick=False, log=None, jobs=1):
         for i, (name, fn, required) in enumerate(steps, 1):
             log(f"[{i}/{len(steps)}] {name} ...")
             results.append(_run_step(fn, required, out, quick))
-            log(_status_line(results[-1][1], results[-1][3]))
+            log(_status_line(results[-1]))
     else:
         results = _run_side_by_side(steps, out, quick, log, int(jobs))
     numbers, failures, timings = {}, [], []
@@ -202,8 +207,15 @@ def reproduce(out="results", quick=False, log=None, jobs=1):
     return numbers, failures
 
 
+class StepResult(typing.NamedTuple):
+    numbers: dict
+    status: str
+    failure: str | None  # why a step that had to run did not finish; None: done or skipped
+    seconds: float
+
+
 def _run_step(fn, required, out, quick):
-    """``(numbers, status, failure or None, seconds)`` of one step; a failure is caught and reported."""
+    """One step's :class:`StepResult`; a failure is caught and reported."""
     t0 = time.perf_counter()
     numbers, failure = {}, None
     try:
@@ -213,48 +225,95 @@ def _run_step(fn, required, out, quick):
         failure = str(e) if required else None
     except Exception as e:  # noqa: BLE001 - a failed step must not stop the others or half-write the report
         status, failure = f"failed: {type(e).__name__}: {e}", f"{type(e).__name__}: {e}"
-    return numbers, status, failure, time.perf_counter() - t0
+    return StepResult(numbers, status, failure, time.perf_counter() - t0)
 
 
-def _status_line(status, dt):
-    return f"      {status} in {dt:.1f} s" if status == "done" else f"      {status}"
+def _status_line(result):
+    return f"      {result.status} in {result.seconds:.1f} s" if result.status == "done" else f"      {result.status}"
 
 
 def _run_side_by_side(steps, out, quick, log, jobs):
-    """:func:`_run_step` of every step in ``jobs`` processes, the longest first; results in the steps' order."""
+    """:func:`_run_step` of every step in ``jobs`` worker processes, the longest first; results in the steps' order.
+
+    A worker that dies (killed, out of memory) takes the pool with it: the steps it left undone
+    run again one at a time, each in a fresh process, so that only the step that stops its
+    process fails.
+    """
+    order = sorted(range(len(steps)), key=lambda i: -FIRST_RUN_SECONDS.get(getattr(steps[i][1], "__name__", ""), 0))
+    workers = min(jobs, len(steps))
+    log(f"running {len(steps)} steps, {workers} at a time, in processes of their own")
+    results = [None] * len(steps)
+    undone = _in_workers(order, steps, out, quick, log, workers, results)
+    if undone:
+        log(f"a worker process stopped: running the {len(undone)} step(s) it left undone again, one at a time")
+        for i in undone:
+            _in_workers([i], steps, out, quick, log, 1, results, last_try=True)
+    return results
+
+
+def _in_workers(order, steps, out, quick, log, workers, results, last_try=False):
+    """Runs ``steps[i]`` for ``i`` in ``order`` in a pool of ``workers``, filling ``results``; returns those
+    left undone because a worker died (with ``last_try``, they are recorded as failed instead)."""
     import concurrent.futures
+    import concurrent.futures.process
     import multiprocessing
 
-    order = sorted(range(len(steps)), key=lambda i: -FIRST_RUN_SECONDS.get(getattr(steps[i][1], "__name__", ""), 0))
-    log(f"running {len(steps)} steps, {min(jobs, len(steps))} at a time, in processes of their own")
-    results = [None] * len(steps)
-    context = multiprocessing.get_context("spawn")  # not fork: JAX's threads do not survive a fork
-    with concurrent.futures.ProcessPoolExecutor(
-        min(jobs, len(steps)),
-        mp_context=context,
+    undone = []
+    pool = concurrent.futures.ProcessPoolExecutor(
+        workers,
+        mp_context=multiprocessing.get_context("spawn"),  # not fork: JAX's threads do not survive a fork
         initializer=_start_worker,
-        initargs=(_jax_settings(), _memory_share(jobs)),
-    ) as pool:
+        initargs=(_jax_settings(), _memory_share(workers)),
+    )
+    try:
         pending = {pool.submit(_run_step, steps[i][1], steps[i][2], out, quick): i for i in order}
         for done in concurrent.futures.as_completed(pending):
             i = pending[done]
             try:
                 results[i] = done.result()
-            except Exception as e:  # noqa: BLE001 - its process died (killed, out of memory): the step failed
-                why = f"its process stopped ({type(e).__name__}: {e})"
-                results[i] = ({}, f"failed: {why}", why, float("nan"))
+            except concurrent.futures.process.BrokenProcessPool as e:
+                if not last_try:
+                    undone.append(i)
+                    continue
+                why = f"its process stopped ({e})"
+                results[i] = StepResult({}, f"failed: {why}", why, math.nan)
+            except Exception as e:  # noqa: BLE001 - not sent to or from its process (a step that cannot be pickled)
+                results[i] = StepResult({}, f"failed: {type(e).__name__}: {e}", f"{type(e).__name__}: {e}", math.nan)
             log(f"[{i + 1}/{len(steps)}] {steps[i][0]}")
-            log(_status_line(results[i][1], results[i][3]))
-    return results
+            log(_status_line(results[i]))
+    except BaseException:  # Ctrl-C: stop the workers now, not after the steps they were given
+        _stop_workers(pool)
+        raise
+    pool.shutdown()
+    return sorted(undone, key=order.index)
 
 
-#: What a step's process takes from this one's JAX configuration.
+def _stop_workers(pool):
+    if hasattr(pool, "terminate_workers"):  # Python 3.14
+        pool.terminate_workers()
+        return
+    processes = list((pool._processes or {}).values())  # shutdown() forgets them
+    pool.shutdown(wait=False, cancel_futures=True)
+    for process in processes:
+        process.terminate()
+
+
+#: What a step's process takes from this one's JAX configuration (other settings keep JAX's defaults
+#: or the worker's environment variables).
 _SETTINGS = (
     "jax_enable_x64",
     "jax_numpy_dtype_promotion",
     "jax_compilation_cache_dir",
     "jax_persistent_cache_min_compile_time_secs",
     "jax_persistent_cache_min_entry_size_bytes",
+)
+
+#: JAX's variables for a GPU's memory: set by the caller, they are left as they are.
+_GPU_MEMORY = (
+    "XLA_CLIENT_MEM_FRACTION",
+    "XLA_PYTHON_CLIENT_MEM_FRACTION",
+    "XLA_PYTHON_CLIENT_PREALLOCATE",
+    "XLA_PYTHON_CLIENT_ALLOCATOR",
 )
 
 
@@ -264,14 +323,16 @@ def _jax_settings():
     return {name: getattr(jax.config, name) for name in _SETTINGS}
 
 
-def _memory_share(jobs):
-    """A GPU's memory split between the workers, unless the caller set JAX's GPU memory variables."""
-    if any(name in os.environ for name in ("XLA_PYTHON_CLIENT_PREALLOCATE", "XLA_PYTHON_CLIENT_MEM_FRACTION")):
+def _memory_share(workers):
+    """A GPU's memory split between the workers (JAX's default is 0.75 for one process)."""
+    if any(name in os.environ for name in _GPU_MEMORY):
         return {}
-    return {"XLA_PYTHON_CLIENT_MEM_FRACTION": f"{0.75 / jobs:.3f}"}  # JAX's default, 0.75, for one process
+    # The older name: every jaxlib reads it; the newer (XLA_CLIENT_MEM_FRACTION) only recent ones.
+    return {"XLA_PYTHON_CLIENT_MEM_FRACTION": f"{0.75 / workers:.3f}"}
 
 
 def _start_worker(settings, environment):
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the parent's to handle: it stops the workers
     os.environ.update(environment)  # read when the worker first computes, not when it imports jax
     import jax
 
@@ -308,7 +369,10 @@ def summary(out, numbers, timings, total, quick):
         f"Made by `jaxime reproduce{' --quick' if quick else ''}` in {total:.0f} s. Every number below is computed by the library; figures are in this folder."
     )
     lines += ["", "## Steps", "", "| step | time [s] | status |", "|---|---|---|"]
-    lines += [f"| {name} | {dt:.1f} | {status} |" for name, dt, status in timings]
+    lines += [
+        f"| {name} | {dt:.1f} | {status} |" if math.isfinite(dt) else f"| {name} | - | {status} |"
+        for name, dt, status in timings
+    ]
     paper = numbers.get("paper")
     if paper:
         cols = [
