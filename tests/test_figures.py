@@ -474,7 +474,7 @@ def test_ctrl_c_stops_the_steps_side_by_side_at_once(tmp_path):
     assert len(list(out.glob("started-*"))) == 2  # the third step never started
 
 
-def test_reproduce_rejects_a_number_of_jobs_below_one(tmp_path):
+def test_reproduce_rejects_jobs_that_are_not_a_whole_number_of_at_least_one(tmp_path):
     for jobs in (0, -1, 1.5, True):
         with pytest.raises(ValueError, match="jobs: expected a whole number of at least 1"):
             figures.reproduce(str(tmp_path), jobs=jobs)

@@ -168,9 +168,9 @@ def reproduce(out="results", quick=False, log=None, jobs=1):
         one, with this process's float64 setting, dtype promotion and compilation cache; the
         steps share nothing but ``out``. A run whose programs are cached is mostly tracing, one
         core per process, so two cores take it in about two thirds of the time; XLA's
-        compilation already uses every core, so a first run gains less. On a GPU each worker
-        takes ``0.75 / jobs`` of its memory (``XLA_PYTHON_CLIENT_MEM_FRACTION``) unless JAX's
-        GPU memory variables are set. Other JAX settings made with ``jax.config.update`` do not
+        compilation already uses every core, so a first run gains less. On a GPU each of the
+        ``w = min(jobs, steps)`` workers takes ``0.75 / w`` of its memory
+        (``XLA_PYTHON_CLIENT_MEM_FRACTION``) unless JAX's GPU memory variables are set. Other JAX settings made with ``jax.config.update`` do not
         reach the workers (environment variables do); a script that calls this with ``jobs > 1``
         needs the ``if __name__ == "__main__":`` guard that ``spawn`` asks for.
 
