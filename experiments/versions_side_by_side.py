@@ -12,7 +12,9 @@ Workloads (float32; the arms of ``experiments/benchmark.py``):
   p2, p2s: ``planar2_indices`` (closed form) on a grid / on scattered postures;
   ime2, ime3, ime3d: ``extended_ime``, 2 links, and 3 links with 6 actuators in the min-norm
   and the dynamic reading;
-  grad2, grad3: ``jax.grad`` of the summed ``w_m`` through ``extended_ime``.
+  grad2, grad3: ``jax.grad`` of the summed ``w_m`` through ``extended_ime``;
+  poly3: the exact 3-D force polytope of a random 7-DOF box-actuated arm (vertices, facets,
+  inradius), ``force_polytope_from_dynamics`` held, with a bias.
 
 ``--hlo DIR`` keeps each compiled program's optimised HLO (``DIR/WORKLOAD_VERSION.hlo.txt``): on a
 GPU, its fusions are the kernels.
@@ -24,7 +26,7 @@ import os
 import subprocess
 import sys
 
-WORKLOADS = ("p2", "p2s", "ime2", "ime3", "ime3d", "grad2", "grad3")
+WORKLOADS = ("p2", "p2s", "ime2", "ime3", "ime3d", "grad2", "grad3", "poly3")
 
 # The child: one workload (argv: name, postures, repeats) on the version first on its PYTHONPATH.
 CHILD = r"""
@@ -62,6 +64,18 @@ elif name in ("ime3", "ime3d"):
     kw = {} if reading == "min-norm" else {"redundancy": reading}
     fn = lambda x, y, z, im: idx(jaxime.extended_ime(arm3, act3, grid(x, y, z), inv_mass=im, **kw))
     args, n = (axes(side3),) * 3, side3**3
+elif name == "poly3":
+    rng = np.random.default_rng(0)
+    J = jnp.asarray(rng.normal(size=(size, 3, 7)) * 0.3, dt)
+    bias = jnp.asarray(rng.normal(size=(size, 7)) * 5.0, dt)
+    e = rng.uniform(10.0, 80.0, 7).astype(np.float32)
+    act7 = jaxime.Actuation.create(np.eye(7, dtype=np.float32), lower=-e, upper=e)
+
+    def fn(J, bias, im):
+        p = jaxime.force_polytope_from_dynamics(jaxime.Dynamics.create(J, bias=bias), act7, 0.0)
+        return p.vertices, p.vertex_mask, p.normals, p.offsets, p.inradius
+
+    args, n = (J, bias), size
 elif name == "grad2":
     fn = lambda x, y, im: jax.grad(lambda q: jnp.sum(jaxime.extended_ime(arm2, act2, q, inv_mass=im).w_m))(grid(x, y))
     args, n = (axes(side2),) * 2, side2**2
@@ -92,7 +106,7 @@ print("ROW", json.dumps(dict(
 )))
 """
 
-DEFAULT_SIZES = dict(p2=2**20, p2s=2**20, ime2=2**18, ime3=48**3, ime3d=48**3, grad2=2**16, grad3=32**3)
+DEFAULT_SIZES = dict(p2=2**20, p2s=2**20, ime2=2**18, ime3=48**3, ime3d=48**3, grad2=2**16, grad3=32**3, poly3=4096)
 
 
 def _parse_sizes(text):

@@ -409,6 +409,7 @@ def test_steps_side_by_side_run_in_other_processes_with_this_ones_settings(tmp_p
     assert steps == ["here", "failing", "optional"]  # in the steps' order, whichever finished first
     assert "### here.png" in summary
     assert any("2 at a time" in line for line in lines)
+    assert not _running(numbers["here"]["pid"])  # the workers are gone when it returns
 
     # A worker that dies takes the pool with it: what it left undone runs again, one step at a time.
     monkeypatch.setattr(_reproduce, "STEPS", (("here", _step_here, True), ("dying", _step_dying, True)))

@@ -284,7 +284,7 @@ def _in_workers(order, steps, out, quick, log, workers, results, last_try=False)
     except BaseException:  # Ctrl-C: stop the workers now, not after the steps they were given
         _stop_workers(pool)
         raise
-    pool.shutdown()
+    _stop_workers(pool)  # idle now: left to exit by themselves, they take a second or two
     return sorted(undone, key=order.index)
 
 
@@ -296,6 +296,8 @@ def _stop_workers(pool):
     pool.shutdown(wait=False, cancel_futures=True)
     for process in processes:
         process.terminate()
+    for process in processes:
+        process.join(5)
 
 
 #: What a step's process takes from this one's JAX configuration (other settings keep JAX's defaults
