@@ -11,7 +11,7 @@ fusions (kernels on a GPU) and reductions.
 Workloads (float32; the arms of ``experiments/benchmark.py``):
   p2, p2s: ``planar2_indices`` (closed form) on a grid / on scattered postures;
   ime2, ime3, ime3d: ``extended_ime``, 2 links, and 3 links with 6 actuators in the min-norm
-  and the dynamic reading;
+  and the dynamic reading; ime3s: the min-norm one on scattered postures;
   grad2, grad3: ``jax.grad`` of the summed ``w_m`` through ``extended_ime``;
   poly3: the exact 3-D force polytope of a random 7-DOF box-actuated arm (vertices, facets,
   inradius), ``force_polytope_from_dynamics`` held, with a bias.
@@ -26,7 +26,7 @@ import os
 import subprocess
 import sys
 
-WORKLOADS = ("p2", "p2s", "ime2", "ime3", "ime3d", "grad2", "grad3", "poly3")
+WORKLOADS = ("p2", "p2s", "ime2", "ime3", "ime3s", "ime3d", "grad2", "grad3", "poly3")
 
 # The child: one workload (argv: name, postures, repeats) on the version first on its PYTHONPATH.
 CHILD = r"""
@@ -64,6 +64,9 @@ elif name in ("ime3", "ime3d"):
     kw = {} if reading == "min-norm" else {"redundancy": reading}
     fn = lambda x, y, z, im: idx(jaxime.extended_ime(arm3, act3, grid(x, y, z), inv_mass=im, **kw))
     args, n = (axes(side3),) * 3, side3**3
+elif name == "ime3s":
+    fn = lambda im: idx(jaxime.extended_ime(arm3, act3, scattered(size, 3), inv_mass=im))
+    args, n = (), size
 elif name == "poly3":
     rng = np.random.default_rng(0)
     J = jnp.asarray(rng.normal(size=(size, 3, 7)) * 0.3, dt)
@@ -106,7 +109,9 @@ print("ROW", json.dumps(dict(
 )))
 """
 
-DEFAULT_SIZES = dict(p2=2**20, p2s=2**20, ime2=2**18, ime3=48**3, ime3d=48**3, grad2=2**16, grad3=32**3, poly3=4096)
+DEFAULT_SIZES = dict(
+    p2=2**20, p2s=2**20, ime2=2**18, ime3=48**3, ime3s=2**17, ime3d=48**3, grad2=2**16, grad3=32**3, poly3=4096
+)
 
 
 def _parse_sizes(text):

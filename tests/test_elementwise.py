@@ -15,6 +15,7 @@ from jax import lax
 
 import jaxime
 from jaxime.core.internal import Unsupported, elementwise_call
+from jaxime.planar import dynamics
 from jaxime.planar._measures import FLAT_MIN
 
 
@@ -81,24 +82,68 @@ def test_loops_decompositions_and_data_dependent_indices_are_refused_by_name(rng
         elementwise_call(lambda m: m, (x,), (2, 1))
 
 
-def test_derivatives_are_those_of_the_batched_function(rng):
+@pytest.mark.parametrize("derivatives", ["batched", "flat", "auto", "auto off a CPU"])
+def test_derivatives_are_those_of_the_batched_function(derivatives, rng, monkeypatch):
+    if derivatives == "auto off a CPU":  # both rules traced; the program compiled here takes the CPU's
+        monkeypatch.setattr(jax, "default_backend", lambda: "gpu")
+        derivatives = "auto"
     a = jnp.asarray(rng.normal(size=(6, 3, 3)))
     v = jnp.asarray(rng.normal(size=(6, 3)))
     s = jnp.asarray(rng.uniform(0.5, 1.5, size=(6,)))
+    call = lambda a, v, s: elementwise_call(_everything, (a, v, s), (2, 1, 0), derivatives=derivatives)
     loss = lambda out: jnp.sum(out["norm"] * out["red"] + out["stacked"][..., 2] ** 2)
     want = jax.grad(lambda a, v, s: loss(_everything(a, v, s)), (0, 1, 2))(a, v, s)
-    got = jax.jit(jax.grad(lambda a, v, s: loss(elementwise_call(_everything, (a, v, s), (2, 1, 0))), (0, 1, 2)))(
-        a, v, s
-    )
+    got = jax.jit(jax.grad(lambda a, v, s: loss(call(a, v, s)), (0, 1, 2)))(a, v, s)
     for g, w in zip(got, want, strict=True):
         np.testing.assert_allclose(np.asarray(g), np.asarray(w), rtol=1e-13, atol=1e-13)
     # Forward mode and vmap go through the same rule.
     t = jnp.ones_like(v)
-    _, jv = jax.jvp(lambda v: elementwise_call(_everything, (a, v, s), (2, 1, 0))["w"], (v,), (t,))
+    _, jv = jax.jvp(lambda v: call(a, v, s)["w"], (v,), (t,))
     _, jw = jax.jvp(lambda v: _everything(a, v, s)["w"], (v,), (t,))
     np.testing.assert_allclose(np.asarray(jv), np.asarray(jw), rtol=1e-13, atol=1e-13)
-    mapped = jax.vmap(lambda a: elementwise_call(_everything, (a, v, s), (2, 1, 0))["red"])(a[None] * 2)
+    mapped = jax.vmap(lambda a: call(a, v, s)["red"])(a[None] * 2)
     np.testing.assert_allclose(np.asarray(mapped[0]), np.asarray(_everything(a * 2, v, s)["red"]), rtol=1e-14)
+
+
+def test_an_unknown_kind_of_derivatives_is_refused_by_name(rng):
+    with pytest.raises(ValueError, match="derivatives: expected 'auto', 'batched' or 'flat'"):
+        elementwise_call(_everything, (jnp.ones((3, 3)), jnp.ones(3), jnp.ones(())), (2, 1, 0), derivatives="fast")
+
+
+def _measure_flat(arm, act, q, qd, im, derivatives, redundancy="min-norm"):
+    """``extended_ime`` of the arm through ``elementwise_call`` with the given derivatives."""
+
+    def run(arm, act, q, qd, im):
+        return jaxime.extended_ime_from_dynamics(dynamics(arm, q, qd), act, im, redundancy=redundancy)
+
+    cores = (1,) * len(jax.tree_util.tree_leaves(arm)) + (2, 1, 1, 1, 1, 0)
+    return elementwise_call(run, (arm, act, q, qd, im), cores, derivatives=derivatives)
+
+
+def test_the_measures_flat_derivatives_are_the_batched_ones(rng):
+    """The flat rule (what a GPU runs) on the measures: the 2-link ``jax.grad`` of ``w_m`` and the
+    3-link forward-mode derivative in both readings, against the batched rule, in float64."""
+    arm2, act2 = jaxime.PlanarArm.paper_simulation(), jaxime.Actuation.biarticular()
+    q = jnp.asarray(rng.uniform(-np.pi, np.pi, (64, 2)))
+    qd, im = jnp.asarray(rng.normal(size=(64, 2))), jnp.asarray(rng.choice([0.0, 0.5, 4.0], 64))
+    grads = [
+        jax.jit(jax.grad(lambda q: jnp.sum(_measure_flat(arm2, act2, q, qd, im, d).w_m)))(q)
+        for d in ("flat", "batched")
+    ]
+    assert np.all(np.isfinite(grads[1]))
+    np.testing.assert_allclose(np.asarray(grads[0]), np.asarray(grads[1]), rtol=1e-10, atol=1e-10)
+    arm3, act3 = _arm3()
+    q3 = jnp.asarray(rng.uniform(-np.pi, np.pi, (64, 3)))
+    qd3, t = jnp.asarray(rng.normal(size=(64, 3))), jnp.asarray(rng.normal(size=(64, 3)))
+    for reading in ("min-norm", "dynamic"):
+        tangents = [
+            jax.jvp(lambda q: _measure_flat(arm3, act3, q, qd3, im, d, reading).w_m, (q3,), (t,))[1]
+            for d in ("flat", "batched")
+        ]
+        fin = np.isfinite(np.asarray(tangents[1]))
+        assert fin.sum() > 32
+        np.testing.assert_array_equal(np.isfinite(np.asarray(tangents[0])), fin)
+        np.testing.assert_allclose(np.asarray(tangents[0])[fin], np.asarray(tangents[1])[fin], rtol=1e-9, atol=1e-9)
 
 
 def _arm3():
@@ -159,7 +204,9 @@ def test_the_measures_flat_values_equal_the_batched_ones_singular_postures_inclu
 def test_the_measures_flat_float32_ellipse_lies_inside_the_exact_set(redundancy, rng):
     """In float32, over a batch that runs flat: every facet's support ``n . c + sqrt(n^T S n)`` of
     the ellipse is at most the facet's offset of the float64 force polytope, to float32 round-off,
-    and the ellipse is the float64 one to float32 round-off."""
+    and the ellipse is the float64 one to float32 round-off, as closely as the batched program's.
+    (That round-off grows with a posture's conditioning: typically 3e-7 of the largest entry, at a
+    few postures in a thousand above 1e-4, for either program and on any device.)"""
     arm, act = _arm3()
     n = FLAT_MIN
     q = rng.uniform(-np.pi, np.pi, n * 3).reshape(n, 3)
@@ -180,10 +227,18 @@ def test_the_measures_flat_float32_ellipse_lies_inside_the_exact_set(redundancy,
     scale = np.max(np.abs(np.asarray(poly.vertices)[keep]), (-1, -2))
     fin = np.isfinite(offsets)
     assert np.all((support <= offsets + 1e-4 * scale[:, None])[fin])
+    arm32, act32, q32, qd32, im32 = f32((arm, act, q, qd, im))
+    batched = jaxime.extended_ime_from_dynamics(dynamics(arm32, q32, qd32), act32, im32, redundancy=redundancy)
     for k in ("center", "shape_matrix", "w_m"):
-        a, b = np.asarray(getattr(ime, k), float)[keep], np.asarray(getattr(want, k))[keep]
-        tol = 1e-4 * np.max(np.abs(b), axis=tuple(range(1, b.ndim))) if b.ndim > 1 else 1e-4 * np.abs(b)
-        assert np.all(np.abs(a - b).reshape(len(b), -1).max(-1) <= tol + 1e-30), k
+        b = np.asarray(getattr(want, k))[keep].reshape(int(keep.sum()), -1)
+        scale = np.maximum(np.max(np.abs(b), -1), 1e-30)
+        err = {
+            name: np.max(np.abs(np.asarray(getattr(got, k), float)[keep].reshape(b.shape) - b), -1) / scale
+            for name, got in (("flat", ime), ("batched", batched))
+        }
+        assert np.median(err["flat"]) <= 4e-6, k
+        assert np.quantile(err["flat"], 0.99) <= 4 * np.quantile(err["batched"], 0.99) + 1e-6, k
+        assert np.max(err["flat"]) <= 1e-2, k
 
 
 def test_min_batch_counts_the_batch_axes_of_every_argument(rng):

@@ -21,8 +21,8 @@ from ._polytope3_common import TOL, TOL_ACT, TOL_DEP, TOL_SWAP, compact, cross, 
 from ._slab3 import row_rank, slab_finish, slab_rows, slab_tables, with_section
 
 # Off a CPU, test the corners with the unrolled formulation (one elementwise fusion) instead of
-# the vectorised one. Same numbers; not yet timed on a GPU (the vectorised one was, 2.8e7
-# postures/s on an H100 for case (b), N = 7): flip it after measuring.
+# the vectorised one. Same numbers, but slower on a GPU: 2.16e7 against 2.39e7 postures/s for
+# case (b), N = 7, vertices, facets and inradius, on an H200 (2026-12-24).
 _GPU_UNROLLED = False
 
 
