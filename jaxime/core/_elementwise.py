@@ -293,7 +293,7 @@ def elementwise_call(fn, args, cores, min_batch=0, derivatives="auto"):
         batched arrays. ``"flat"``: the one entry's ``jvp``, itself flat (JAX transposes it for
         reverse mode). ``"auto"``: flat except on a CPU, where XLA's fusion recomputes the flat
         reverse-mode program's shared intermediates without bound (a 3-link ``jax.grad`` of 16
-        postures ran for 45 s); on a GPU the flat gradient is 3.8-5.5x the batched one.
+        postures ran for 45 s); on an H200 the flat gradient ran 3.8-5.5x the batched one.
 
     Returns:
       ``fn(*args)``: its output tree, each leaf ``(*batch, *out_core)``.
@@ -329,7 +329,7 @@ def elementwise_call(fn, args, cores, min_batch=0, derivatives="auto"):
             return batched_jvp(primals, tangents)
         if derivatives == "flat":
             return flat_jvp(primals, tangents)
-        if jax.default_backend() == "cpu":  # a program for another device still gets its branch below
+        if jax.default_backend() == "cpu":  # trace only the CPU's rule; elsewhere the program's platform picks
             return batched_jvp(primals, tangents)
         return lax.platform_dependent(primals, tangents, cpu=batched_jvp, default=flat_jvp)
 
