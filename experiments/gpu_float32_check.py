@@ -1,7 +1,7 @@
 """How far float32 strays from float64 on this device, flat program against batched one.
 
-For the 3-link arm of ``tests/test_elementwise.py`` (6 actuators, random postures, velocities and
-loads), the extended IME in float32 through ``extended_ime`` (flat for large batches) and through
+For the benchmark's 3-link arm (``experiments/versions_side_by_side.py``: 6 actuators, no
+gravity; random postures, velocities and loads), the extended IME in float32 through ``extended_ime`` (flat for large batches) and through
 ``extended_ime_from_dynamics`` (the batched program), each against float64: per posture, the largest
 error of the shape matrix relative to its largest entry, and that posture's conditioning
 (``sigma_max / sigma_min`` of the float64 shape matrix).

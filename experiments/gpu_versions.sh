@@ -10,7 +10,7 @@ set -u -o pipefail
 OUT=${OUT:-/tmp/jaxime_gpu}
 mkdir -p "$OUT"
 export PYTHONUNBUFFERED=1
-GPU_SIZES=p2=268435456,p2s=268435456,ime2=268435456,ime3=56623104,ime3d=56623104,grad2=67108864,grad3=16777216,poly3=1048576
+GPU_SIZES=p2=268435456,p2s=268435456,ime2=268435456,ime3=56623104,ime3s=67108864,ime3d=56623104,grad2=67108864,grad3=16777216,poly3=1048576
 nvidia-smi --query-gpu=name,memory.total,driver_version,clocks.max.sm --format=csv 2>&1 | tee "$OUT/device.txt"
 python3 -c "import jax; print('jax', jax.__version__, jax.devices())" 2>&1 | tee -a "$OUT/device.txt"
 for stage in "$@"; do

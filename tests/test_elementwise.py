@@ -213,7 +213,8 @@ def test_the_measures_flat_float32_ellipse_lies_inside_the_exact_set(redundancy,
     qd = rng.normal(size=(n, 3))
     im = rng.choice([0.0, 0.5, 4.0], n)
     f32 = lambda t: jax.tree_util.tree_map(lambda x: jnp.asarray(x, jnp.float32), t)
-    ime = jaxime.extended_ime(*f32((arm, act, q, qd, im)), redundancy=redundancy)
+    arm32, act32, q32, qd32, im32 = f32((arm, act, q, qd, im))
+    ime = jaxime.extended_ime(arm32, act32, q32, qd32, im32, redundancy=redundancy)
     assert ime.shape_matrix.dtype == jnp.float32
     poly = jaxime.force_polytope(arm, act, q, qd, im, redundancy=redundancy)
     want = jaxime.extended_ime(arm, act, q, qd, im, redundancy=redundancy)
@@ -227,7 +228,6 @@ def test_the_measures_flat_float32_ellipse_lies_inside_the_exact_set(redundancy,
     scale = np.max(np.abs(np.asarray(poly.vertices)[keep]), (-1, -2))
     fin = np.isfinite(offsets)
     assert np.all((support <= offsets + 1e-4 * scale[:, None])[fin])
-    arm32, act32, q32, qd32, im32 = f32((arm, act, q, qd, im))
     batched = jaxime.extended_ime_from_dynamics(dynamics(arm32, q32, qd32), act32, im32, redundancy=redundancy)
     for k in ("center", "shape_matrix", "w_m"):
         b = np.asarray(getattr(want, k))[keep].reshape(int(keep.sum()), -1)
